@@ -1,0 +1,50 @@
+# uwrl entry points. `make help` lists them.
+SHELL := /bin/bash
+VENV  := .venv
+PY    := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+EXP   ?= quickstart
+ARGS  ?=
+RUN   ?=
+EPISODE ?=
+DATASET ?=
+
+.PHONY: help venv train sweep eval replay bench test test-full clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
+
+venv: $(STAMP)  ## build .venv (torch CPU build first, then the package)
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q torch==2.13.0
+	$(VENV)/bin/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+train: $(STAMP)  ## train one experiment: make train EXP=arm_dqn_a ARGS="seed=1"
+	$(PY) -m uwrl.cli.train exp=$(EXP) $(ARGS)
+
+sweep: $(STAMP)  ## Hydra multirun in parallel: make sweep EXP=arm_dqn_a ARGS="seed=0,1,2"
+	$(PY) -m uwrl.cli.train --multirun exp=$(EXP) $(ARGS)
+
+eval: $(STAMP)  ## evaluate a run's last checkpoint: make eval RUN=outputs/arm_dqn_a/<time>
+	@test -n "$(RUN)" || { echo "make eval: set RUN=<run dir> (fix: make eval RUN=outputs/<exp>/<timestamp>)"; exit 2; }
+	$(PY) -m uwrl.cli.evaluate $(RUN) $(ARGS)
+
+replay: $(STAMP)  ## list episodes, or write replay.rrd: make replay RUN=<run dir> EPISODE=3
+	@test -n "$(RUN)" || { echo "make replay: set RUN=<run dir> (fix: make replay RUN=outputs/<exp>/<timestamp>)"; exit 2; }
+	$(PY) -m uwrl.cli.replay $(RUN) $(if $(EPISODE),--episode $(EPISODE),) $(ARGS)
+
+bench: $(STAMP)  ## performance suite: table + outputs/bench/bench.json
+	$(PY) -m uwrl.cli.bench $(ARGS)
+
+test: $(STAMP)  ## fast test suite (CI)
+	$(PY) -m pytest $(ARGS)
+
+test-full: $(STAMP)  ## all tests, slow ones included
+	$(PY) -m pytest -m "" $(ARGS)
+
+clean:  ## remove outputs and caches (keeps .venv and data/)
+	rm -rf outputs .pytest_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/dqn@_here_
+  - _self_

@@ -1,0 +1,26 @@
+# Root config: a defaults list. An experiment (conf/exp/<name>.yaml) swaps groups and patches keys.
+defaults:
+  - /schema/root@_here_
+  - _self_
+  - sim: arm2d
+  - task: arm_reach
+  - perception: none
+  - algo: dqn
+  - trainer: offpolicy
+  - logger: mcap
+  - optional exp: null
+  - override hydra/launcher: joblib
+
+hydra:
+  run:
+    dir: outputs/${exp_name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/${exp_name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false
+  launcher:
+    n_jobs: 2
+  callbacks:
+    sweep_summary:
+      _target_: uwrl.train.sweep.SweepSummary

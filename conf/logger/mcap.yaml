@@ -1,0 +1,3 @@
+defaults:
+  - /schema/logger/mcap@_here_
+  - _self_

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/perception/none@_here_
+  - _self_

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/sim/arm2d@_here_
+  - _self_

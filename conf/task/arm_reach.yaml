@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task/arm_reach@_here_
+  - _self_

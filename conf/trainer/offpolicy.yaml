@@ -1,0 +1,3 @@
+defaults:
+  - /schema/trainer/offpolicy@_here_
+  - _self_

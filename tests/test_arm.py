@@ -1,0 +1,119 @@
+"""Planar-arm backend and task: kinematics, rendering, reward, batching, env API checks."""
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import uwrl  # noqa: F401  (registers uwrl/ArmReach-v0)
+from uwrl.envs.arm_reach import ARM_REACH_VARIANTS, ArmReachBatch, ArmReachSettings
+from uwrl.sim.arm2d import ArmGeometry, ArmRenderer, forward_kinematics, luma_resized
+
+G = ArmGeometry()
+
+
+def random_scenes(n, seed=0):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(G.joint_low, G.joint_high, (n, 3)).astype(np.float32)
+    t = rng.uniform((-2.0, 1.2), (2.0, 2.8), (n, 2)).astype(np.float32)
+    return forward_kinematics(q, G), t, q
+
+
+def test_kinematics_keeps_link_lengths_and_mirrors_the_arms():
+    j, _, _ = random_scenes(64)
+    lengths = np.linalg.norm(np.diff(j, axis=2), axis=-1)
+    np.testing.assert_allclose(lengths, np.broadcast_to(G.link_lengths, lengths.shape), rtol=1e-5)
+    np.testing.assert_allclose(j[:, 1, :, 0], -j[:, 0, :, 0], atol=1e-6)
+    np.testing.assert_allclose(j[:, 1, :, 1], j[:, 0, :, 1], atol=1e-6)
+    q0 = forward_kinematics(np.zeros((1, 3), np.float32), G)[0, 0]   # zero angles point straight up
+    np.testing.assert_allclose(q0[-1], (-G.base_x, G.base_y + G.reach), atol=1e-6)
+
+
+def test_fast_render_matches_render_large_then_resize():
+    """Tolerance: mean |difference| <= 1 grey level, 99th percentile <= 16, and fewer than
+    0.5 % of pixels off by more than 32 (only anti-aliased edge pixels differ)."""
+    j, t, _ = random_scenes(16)
+    r = ArmRenderer(G)
+    fast = r.render_luma(j, t)
+    ref = luma_resized(r.render_rgb(j, t, 320, 520))
+    d = np.abs(fast - ref)
+    assert d.mean() <= 1.0 and np.percentile(d, 99) <= 16 and (d > 32).mean() < 0.005
+    # the target and the arms are visible: the frame is not just background
+    assert (np.abs(fast - r.background) > 50).mean() > 0.01
+
+
+def test_batched_render_equals_one_by_one_and_threads_agree():
+    j, t, _ = random_scenes(300)
+    r = ArmRenderer(G)
+    batch = r.render_luma(j, t, threads=2)
+    single = np.concatenate([r.render_luma(j[i:i + 1], t[i:i + 1]) for i in range(0, 300, 37)])
+    np.testing.assert_allclose(batch[::37], single, atol=1e-4)
+    np.testing.assert_allclose(batch, r.render_luma(j, t, threads=1), atol=1e-5)
+
+
+def test_reward_closer_farther_and_termination():
+    env = ArmReachBatch(1, ArmReachSettings(), seed=3)
+    env.reset()
+    rewards, dists = [], [env.dist[0]]
+    for a in [0, 2, 3, 5, 6, 8, 4] * 3:
+        _, r, term, trunc, info = env.step(np.array([a]))
+        rewards.append(r[0])
+        dists.append(info["distance"][0])
+        if term[0] or trunc[0]:
+            break
+    d = np.diff(dists)
+    expected = np.where(d < -1e-6, 1, np.where(d > 1e-6, -1, 0))
+    np.testing.assert_array_equal(rewards, expected)
+    if term[0] and not info["success"][0]:
+        assert np.sum(rewards) < -1
+
+
+def test_joint_limits_hold():
+    env = ArmReachBatch(4, seed=1)
+    env.reset()
+    for _ in range(60):
+        env.step(np.full(4, 2))   # always +dtheta on joint 0
+    assert np.all(env.q[:, 0] <= G.joint_high[0] + 1e-6)
+
+
+def test_same_seed_same_episode_and_noise_statistics():
+    a, b = ArmReachBatch(8, seed=11), ArmReachBatch(8, seed=11)
+    np.testing.assert_array_equal(a.reset(), b.reset())
+    acts = np.random.default_rng(0).integers(0, 9, (10, 8))
+    for act in acts:
+        np.testing.assert_array_equal(a.step(act)[0], b.step(act)[0])
+    noisy = ArmReachBatch(64, ArmReachSettings(**ARM_REACH_VARIANTS["B"]), seed=2)
+    clean = ArmReachBatch(64, ArmReachSettings(), seed=2)
+    diff = noisy.reset().astype(float) - clean.reset().astype(float)
+    mid = diff[(clean.stack > 60) & (clean.stack < 195)]   # 3 sigma away from clipping (the body)
+    assert abs(mid.mean()) < 0.5 and abs(mid.std() - 20.0) < 1.5
+
+
+def test_moving_target_moves_and_stays_reachable():
+    env = ArmReachBatch(16, ArmReachSettings(**ARM_REACH_VARIANTS["C"]), seed=4)
+    env.reset()
+    t0 = env.target.copy()
+    for _ in range(30):
+        env.step(np.full(16, 1))
+    moved = np.linalg.norm(env.target - t0, axis=1)
+    assert np.all(moved > 0.01) and np.all(env._reachable(env.target))
+
+
+@pytest.mark.parametrize("variant", ["A", "B", "C"])
+def test_gymnasium_env_passes_check_env(variant):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("uwrl/ArmReach-v0", variant=variant, render_mode="rgb_array")
+    check_env(env.unwrapped)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (4, 84, 84) and obs.dtype == np.uint8
+    assert env.render().shape == (320, 520, 3)
+
+
+def test_torchrl_env_passes_check_env_specs():
+    from torchrl.envs.utils import check_env_specs
+
+    from uwrl.envs.torchrl_env import BatchedTorchEnv
+
+    env = BatchedTorchEnv(ArmReachBatch(6, seed=0))
+    check_env_specs(env)
+    td = env.rollout(40, break_when_any_done=False)
+    assert td["pixels"].shape == (6, 40, 4, 84, 84)

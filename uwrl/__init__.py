@@ -1,0 +1,6 @@
+"""uwrl: vision-based control of underwater and aerial robots, composed from config."""
+import gymnasium as _gym
+
+_gym.register(id="uwrl/ArmReach-v0", entry_point="uwrl.envs.arm_reach:ArmReachEnv")
+
+__version__ = "0.1.0"

@@ -1,0 +1,83 @@
+"""DQN on TorchRL: QValueActor + EGreedyModule for acting, DQNLoss (double / dueling switches),
+hard or soft target updates, a uniform replay buffer. The off-policy trainer drives it."""
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers.samplers import RandomSampler
+from torchrl.modules import EGreedyModule, QValueActor
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+
+from uwrl.algos.networks import build_q_network
+from uwrl.registry import ALGOS
+
+
+@ALGOS.register("dqn")
+class DQN:
+    """Network sized from ``env``'s specs; ``cfg`` is an ``algo`` config (uwrl.config.DQNConfig)."""
+
+    kind = "offpolicy"
+
+    def __init__(self, cfg, env, obs_key: str = "pixels"):
+        self.cfg, self.obs_key = cfg, obs_key
+        obs_shape = tuple(env.observation_spec[obs_key].shape[1:])
+        n_actions = int(env.action_spec.space.n)
+        self.qnet = build_q_network(cfg.network, obs_shape, n_actions, cfg.dueling, cfg.bf16, cfg.channels_last)
+        spec = env.action_spec[0] if env.batch_size else env.action_spec
+        self.actor = QValueActor(self.qnet, in_keys=[obs_key], spec=spec)
+        self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end,
+                                     annealing_num_steps=cfg.eps_frames)
+        self.policy = TensorDictSequential(self.actor, self.egreedy)
+        self.loss = DQNLoss(self.actor, loss_function=cfg.loss, delay_value=True,
+                            double_dqn=cfg.double, action_space=spec)
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.target = (HardUpdate(self.loss, value_network_update_interval=cfg.target_update_every)
+                       if cfg.target_update == "hard" else SoftUpdate(self.loss, tau=cfg.tau))
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps, fused=True)
+        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size),
+                                             sampler=RandomSampler(), batch_size=cfg.batch_size)
+        self.updates = 0
+
+    @property
+    def epsilon(self) -> float:
+        return float(self.egreedy.eps)
+
+    def observe(self, batch) -> None:
+        """Store a collected batch (env-major, time-minor) and anneal epsilon by its frames."""
+        flat = batch.reshape(-1)
+        self.buffer.extend(flat.exclude("collector") if "collector" in flat.keys() else flat)
+        self.egreedy.step(flat.numel())
+
+    def update(self) -> dict[str, float]:
+        sample = self.buffer.sample()
+        out = self.loss(sample)
+        loss = out["loss"]
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"DQN loss became {loss.item()} at update {self.updates}; "
+                                     "lower algo.lr or check the rewards")
+        self.optim.zero_grad(set_to_none=True)
+        loss.backward()
+        grad = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm, foreach=True)
+        self.optim.step()
+        self.target.step()
+        self.updates += 1
+        return {"train/loss": loss.item(), "train/grad_norm": float(grad)}
+
+    @torch.no_grad()
+    def act_greedy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        q = self.qnet(obs)
+        return q.argmax(-1), q
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optim": self.optim.state_dict(),
+                "egreedy": self.egreedy.state_dict(), "target": self.target.state_dict()
+                if hasattr(self.target, "state_dict") else {}, "updates": self.updates}
+
+    def load_state_dict(self, sd: dict) -> None:
+        self.loss.load_state_dict(sd["loss"])
+        self.optim.load_state_dict(sd["optim"])
+        self.egreedy.load_state_dict(sd["egreedy"])
+        if sd.get("target"):
+            self.target.load_state_dict(sd["target"])
+        self.updates = sd["updates"]

@@ -1,0 +1,77 @@
+"""Q-networks, sized from the observation and action specs. ``algo.network`` picks one by name."""
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from uwrl.registry import NETWORKS
+
+
+class NatureCNN(nn.Module):
+    """Mnih et al. 2015 torso (the seed's table): conv 8x8/4 x32, 4x4/2 x64, 3x3/1 x64."""
+
+    def __init__(self, in_shape: tuple[int, ...]):
+        super().__init__()
+        c = in_shape[0]
+        self.net = nn.Sequential(
+            nn.Conv2d(c, 32, 8, 4), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(),
+            nn.Conv2d(64, 64, 3, 1), nn.ReLU(), nn.Flatten())
+        with torch.no_grad():
+            self.out_dim = int(self.net(torch.zeros(1, *in_shape)).shape[1])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+class MLPTorso(nn.Module):
+    def __init__(self, in_shape: tuple[int, ...], hidden: int = 256):
+        super().__init__()
+        self.net = nn.Sequential(nn.Flatten(), nn.Linear(math.prod(in_shape), hidden), nn.ReLU(),
+                                 nn.Linear(hidden, hidden), nn.ReLU())
+        self.out_dim = hidden
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+NETWORKS.register("nature_cnn")(NatureCNN)
+NETWORKS.register("mlp")(MLPTorso)
+
+
+class QNetwork(nn.Module):
+    """Torso + head over ``n_actions``. Dueling: ``Q = V + A - mean(A)`` (Wang et al. 2016).
+    uint8 images are scaled to [0, 1] here, so buffers keep the compact uint8 frames."""
+
+    def __init__(self, torso: nn.Module, n_actions: int, hidden: int = 512, dueling: bool = False,
+                 bf16: bool = False, channels_last: bool = False):
+        super().__init__()
+        self.torso, self.dueling, self.bf16, self.channels_last = torso, dueling, bf16, channels_last
+        d = torso.out_dim
+        if dueling:
+            self.value = nn.Sequential(nn.Linear(d, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+            self.adv = nn.Sequential(nn.Linear(d, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
+        else:
+            self.head = nn.Sequential(nn.Linear(d, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
+        if channels_last:
+            self.to(memory_format=torch.channels_last)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs.float() / 255.0 if obs.dtype == torch.uint8 else obs.float()
+        if self.channels_last and x.dim() == 4:
+            x = x.contiguous(memory_format=torch.channels_last)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+            f = self.torso(x)
+            if self.dueling:
+                a = self.adv(f)
+                q = self.value(f) + a - a.mean(-1, keepdim=True)
+            else:
+                q = self.head(f)
+        return q.float()
+
+
+def build_q_network(name: str, obs_shape: tuple[int, ...], n_actions: int, dueling: bool,
+                    bf16: bool = False, channels_last: bool = False) -> QNetwork:
+    torso = NETWORKS.get(name)(tuple(obs_shape))
+    return QNetwork(torso, n_actions, dueling=dueling, bf16=bf16, channels_last=channels_last)

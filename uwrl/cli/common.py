@@ -1,0 +1,44 @@
+"""What every entry point shares: where the configs are, and bad input as one line."""
+from __future__ import annotations
+
+import os
+import re
+import sys
+import traceback
+from pathlib import Path
+
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+USER_ERRORS = (ValueError, KeyError, FileNotFoundError, FloatingPointError, TypeError, NotImplementedError)
+
+
+def known_options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+
+
+def one_line(exc: BaseException) -> str:
+    """Condense a Hydra/OmegaConf/uwrl exception into one line that names the fix."""
+    msg = str(exc).strip()
+    m = re.search(r"Could not find '([\w/]+)/([^']+)'", msg)
+    if m:
+        group, name = m.groups()
+        return (f"unknown {group} '{name}'; known: {', '.join(known_options(group))} "
+                f"(fix: {group}=<one of the known names>)")
+    first = msg.splitlines()[0] if msg else type(exc).__name__
+    cause = exc.__cause__ or exc.__context__
+    if cause is not None and str(cause).strip():
+        detail = str(cause).strip().splitlines()[0]
+        if detail not in first:
+            first = f"{first.rstrip('.')}: {detail}"
+    if "not in struct" in first or "not in '" in first:
+        first += " (fix: check the key's spelling; `python -m uwrl.cli.train --cfg job` prints the config)"
+    elif "could not be converted" in first or "Value '" in first:
+        first += " (fix: give the key a value of its declared type)"
+    return first
+
+
+def fail(prefix: str, exc: BaseException, code: int = 2) -> None:
+    """Print ``prefix: <one line>`` (the traceback only with UWRL_DEBUG=1) and exit."""
+    if os.environ.get("UWRL_DEBUG"):
+        traceback.print_exception(exc)
+    print(f"{prefix}: {one_line(exc)}", file=sys.stderr)
+    raise SystemExit(code)

@@ -1,0 +1,111 @@
+"""``make train`` / ``make sweep``: Hydra entry point. The config is composed and validated
+before Hydra starts, so a bad name, key, type or budget fails in one line."""
+from __future__ import annotations
+
+import json
+import os
+import warnings
+
+os.environ.setdefault("RL_WARNINGS", "False")     # torchrl's advisory warnings
+warnings.filterwarnings("ignore", category=UserWarning)
+warnings.filterwarnings("ignore", category=DeprecationWarning)
+import shutil
+import sys
+from pathlib import Path
+
+import hydra
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.types import RunMode
+from omegaconf import DictConfig, open_dict
+
+from uwrl.cli.common import CONF_DIR, USER_ERRORS, fail, known_options, one_line
+
+
+def first_combination(overrides: list[str]) -> list[str]:
+    """A sweep's first job: each ``key=a,b,c`` replaced by ``key=a``."""
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    out = []
+    for raw, o in zip(overrides, parsed):
+        if o.is_sweep_override():
+            value = next(iter(o.sweep_string_iterator()))
+            out.append(f"{o.get_key_element()}={value}")
+        else:
+            out.append(raw)
+    return out
+
+
+def preflight(overrides: list[str]) -> DictConfig:
+    import uwrl.config as config
+
+    for o in first_combination(overrides):
+        key, _, value = o.partition("=")
+        group = key.lstrip("+~")
+        if (CONF_DIR / group).is_dir() and value not in known_options(group):
+            # Hydra skips an unknown `optional exp`; every group fails the same way here
+            fail("uwrl: config error", ValueError(
+                f"unknown {group} '{value}'; known: {', '.join(known_options(group))} (fix: {group}=<one of the known names>)"))
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = compose("config", overrides=first_combination(overrides))
+        config.validate(cfg)
+        return cfg
+    except Exception as e:  # Hydra/OmegaConf/uwrl all mean "the config is wrong" here
+        fail("uwrl: config error", e)
+
+
+def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool) -> dict:
+    import torch
+
+    from uwrl.registry import ALGOS
+    from uwrl.train.offpolicy import train_offpolicy
+    from uwrl.train.run import Run, seed_everything
+
+    with open_dict(cfg):
+        cfg.threads = cfg.threads or (1 if multirun else (os.cpu_count() or 1))
+    torch.set_num_threads(cfg.threads)
+    seed_everything(cfg.seed)
+    state = None
+    if cfg.resume:
+        from uwrl.train.run import Run as _Run
+
+        state = _Run.load(Path(cfg.resume))
+        if run_dir.resolve() != Path(cfg.resume).resolve() and set(os.listdir(run_dir)) <= {".hydra"}:
+            shutil.rmtree(run_dir)   # Hydra's fresh dir is not needed: the run continues where it was
+        run_dir = Path(cfg.resume)
+    algo_cls = ALGOS.get(cfg.algo.name)
+    trainers = {"offpolicy": train_offpolicy}
+    with Run(run_dir, cfg, resume=state is not None) as run:
+        return trainers[algo_cls.kind](cfg, run, state)
+
+
+@hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
+def hydra_main(cfg: DictConfig):
+    hc = HydraConfig.get()
+    multirun = hc.mode == RunMode.MULTIRUN
+    run_dir = Path(hc.runtime.output_dir)
+    try:
+        final = run_experiment(cfg, run_dir, multirun)
+        (run_dir / "status.json").write_text(json.dumps({"status": "ok"}))
+        return final
+    except SystemExit:
+        raise
+    except Exception as e:
+        if not multirun and not isinstance(e, USER_ERRORS):
+            raise
+        if multirun:  # one failing job is reported in the sweep summary and does not stop the others
+            (run_dir / "status.json").write_text(json.dumps({"status": "failed", "error": one_line(e)}))
+            print(f"uwrl: job {hc.job.num} failed: {one_line(e)}", file=sys.stderr)
+            return None
+        fail("uwrl: error", e, code=1)
+
+
+def main() -> None:
+    overrides = [a for a in sys.argv[1:] if not a.startswith("-")]
+    preflight(overrides)
+    hydra_main()
+
+
+if __name__ == "__main__":
+    main()

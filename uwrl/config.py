@@ -1,0 +1,167 @@
+"""Structured-config schemas: every group's YAML file extends one of these, so a typo'd key or
+a wrong type fails when Hydra composes the config, and ``validate`` runs each schema's checks.
+
+Schemas live in Hydra's ConfigStore under ``schema/<group>/<name>``; ``conf/<group>/<name>.yaml``
+starts with ``defaults: [/schema/<group>/<name>@_here_, _self_]``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from uwrl.envs.arm_reach import ArmReachSettings
+from uwrl.sim.arm2d import ArmGeometry
+
+
+def _check(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ValueError(msg)
+
+
+# -- sim / task / perception -------------------------------------------------------------------
+@dataclass
+class Arm2DSimConfig(ArmGeometry):
+    name: str = "arm2d"
+    render_threads: int = 0        # 0 = the job's thread count
+
+
+@dataclass
+class ArmReachTaskConfig(ArmReachSettings):
+    name: str = "arm_reach"
+
+
+@dataclass
+class NoPerceptionConfig:
+    name: str = "none"
+    checkpoint: Optional[str] = None
+
+
+# -- algorithms --------------------------------------------------------------------------------
+@dataclass
+class DQNConfig:
+    name: str = "dqn"
+    network: str = "nature_cnn"
+    double: bool = True
+    dueling: bool = False
+    gamma: float = 0.99
+    lr: float = 1e-4
+    adam_eps: float = 1.5e-4
+    batch_size: int = 32
+    buffer_size: int = 100_000
+    learning_starts: int = 5_000          # frames of random actions before learning
+    updates_per_frame: float = 0.25       # gradient steps per environment frame (SB3 train_freq 4 = 0.25)
+    target_update: str = "hard"           # hard | soft
+    target_update_every: int = 2_000      # gradient steps between hard copies
+    tau: float = 0.005                    # soft update rate
+    eps_start: float = 1.0
+    eps_end: float = 0.1
+    eps_frames: int = 100_000             # frames over which epsilon anneals linearly
+    loss: str = "smooth_l1"               # l2 | smooth_l1
+    max_grad_norm: float = 10.0
+    bf16: bool = False                    # bfloat16 autocast for the network passes
+    channels_last: bool = False
+
+    def __post_init__(self) -> None:
+        _check(self.target_update in ("hard", "soft"), f"algo.target_update must be hard or soft (got {self.target_update})")
+        _check(self.loss in ("l2", "smooth_l1"), f"algo.loss must be l2 or smooth_l1 (got {self.loss})")
+        _check(0 < self.gamma <= 1, f"algo.gamma must be in (0, 1] (got {self.gamma})")
+        _check(self.lr > 0 and self.batch_size > 0 and self.buffer_size > 0, "algo.lr, batch_size and buffer_size must be > 0")
+        _check(0 <= self.eps_end <= self.eps_start <= 1, "algo: need 0 <= eps_end <= eps_start <= 1")
+        _check(self.updates_per_frame > 0, "algo.updates_per_frame must be > 0")
+        _check(0 < self.tau <= 1, "algo.tau must be in (0, 1]")
+
+
+# -- trainer / logger / root -------------------------------------------------------------------
+@dataclass
+class TrainerConfig:
+    name: str = "offpolicy"
+    total_frames: int = 200_000
+    num_envs: int = 8
+    frames_per_batch: int = 32            # frames per collector iteration, all envs together
+    eval_every_frames: int = 20_000
+    eval_episodes: int = 50               # periodic evaluation, validation seeds
+    final_eval_episodes: int = 100        # final evaluation, test seeds
+    checkpoint_every_frames: int = 50_000
+    save_buffer: bool = True              # resume needs the replay buffer
+
+    def __post_init__(self) -> None:
+        _check(self.total_frames > 0, f"trainer.total_frames must be > 0 (got {self.total_frames}); set a positive budget")
+        _check(self.num_envs > 0 and self.frames_per_batch > 0, "trainer.num_envs and frames_per_batch must be > 0")
+        _check(self.frames_per_batch % self.num_envs == 0,
+               f"trainer.frames_per_batch ({self.frames_per_batch}) must be a multiple of trainer.num_envs ({self.num_envs})")
+        _check(self.eval_every_frames > 0 and self.eval_episodes > 0 and self.final_eval_episodes > 0,
+               "trainer: eval_every_frames, eval_episodes and final_eval_episodes must be > 0")
+
+
+@dataclass
+class LoggerConfig:
+    name: str = "mcap"
+    record: bool = True
+    budget_mb: float = 200.0              # per run; images are dropped past it, scalars never
+    eval_episodes_per_eval: int = -1      # -1 = every evaluation episode (within the budget)
+    train_episode_fraction: float = 0.01  # fraction of training episodes of env 0 recorded
+    image_encoding: str = "png"           # png | jpeg | raw
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        _check(self.budget_mb > 0, "logger.budget_mb must be > 0")
+        _check(0 <= self.train_episode_fraction <= 1, "logger.train_episode_fraction must be in [0, 1]")
+        _check(self.image_encoding in ("png", "jpeg", "raw"), "logger.image_encoding must be png, jpeg or raw")
+
+
+@dataclass
+class RootConfig:
+    exp_name: str = "quickstart"
+    seed: int = 0
+    threads: int = 0                      # torch/render threads; 0 = all cores (1 in a sweep job)
+    resume: Optional[str] = None          # a run directory to continue
+    device: str = "cpu"
+    sim: Any = MISSING
+    task: Any = MISSING
+    perception: Any = MISSING
+    algo: Any = MISSING
+    trainer: Any = MISSING
+    logger: Any = MISSING
+
+    def __post_init__(self) -> None:
+        _check(0 <= self.seed < 1_000_000, f"seed must be in the train range 0..999999 (got {self.seed})")
+        _check(self.threads >= 0, "threads must be >= 0")
+
+
+SCHEMAS = {
+    "sim": {"arm2d": Arm2DSimConfig},
+    "task": {"arm_reach": ArmReachTaskConfig},
+    "perception": {"none": NoPerceptionConfig},
+    "algo": {"dqn": DQNConfig},
+    "trainer": {"offpolicy": TrainerConfig},
+    "logger": {"mcap": LoggerConfig},
+}
+
+
+def register_schemas() -> None:
+    cs = ConfigStore.instance()
+    cs.store(group="schema", name="root", node=RootConfig)
+    for group, items in SCHEMAS.items():
+        for name, node in items.items():
+            cs.store(group=f"schema/{group}", name=name, node=node)
+
+
+def validate(cfg: DictConfig) -> Any:
+    """Instantiate every schema (running its checks); returns the typed object tree."""
+    import dataclasses
+
+    for group, items in SCHEMAS.items():
+        node = cfg.get(group)
+        schema = items.get(node.get("name")) if node is not None else None
+        if schema is not None:
+            extra = set(node.keys()) - {f.name for f in dataclasses.fields(schema)}
+            if extra:
+                raise ValueError(f"unknown key(s) {', '.join(f'{group}.{k}' for k in sorted(extra))} "
+                                 f"for {group} '{node.name}' (fix: check the spelling against conf/{group}/{node.name}.yaml)")
+    return OmegaConf.to_object(cfg)
+
+
+register_schemas()

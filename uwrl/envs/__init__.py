@@ -1,0 +1,2 @@
+"""Tasks over sim backends, with Gymnasium and TorchRL faces."""
+from uwrl.envs import arm_reach  # noqa: F401

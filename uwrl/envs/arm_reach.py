@@ -1,0 +1,238 @@
+"""Arm-reaching task of seed 002 over the ``arm2d`` backend: pixels in, 9 joint moves out.
+
+Reward (seed, algorithm 2): +1 when the nearer end effector gets closer to the target, -1 when
+it gets farther, 0 otherwise. The episode ends on success (either end effector within the
+success radius), when the summed reward drops below -1, or at the step limit (truncation).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from uwrl.registry import TASKS
+from uwrl.sim.arm2d import ArmGeometry, ArmRenderer, end_effectors, forward_kinematics
+
+
+@dataclass
+class ArmReachSettings:
+    """Task settings; the experiment files fix every one and figures print them."""
+
+    dtheta: float = 0.1            # rad per action on the moved joint
+    success_radius: float = 0.15   # m, either end effector
+    noise_std: float = 0.0         # Gaussian image noise, grey levels (agent B, C)
+    target_speed: float = 0.0      # m per step (agent C); 0 = target fixed for the episode
+    max_steps: int = 100
+    frame_stack: int = 4
+    image_size: int = 84
+    min_start_distance: float = 0.5  # m between the start end effectors and the target
+
+    def __post_init__(self) -> None:
+        for key in ("dtheta", "success_radius", "max_steps", "frame_stack", "image_size"):
+            if getattr(self, key) <= 0:
+                raise ValueError(f"arm_reach: {key} must be > 0 (got {getattr(self, key)})")
+        if self.noise_std < 0 or self.target_speed < 0:
+            raise ValueError("arm_reach: noise_std and target_speed must be >= 0")
+
+
+# The seed's agents (table 3). conf/exp/arm_dqn_{a,b,c}.yaml carry the same numbers (tested).
+ARM_REACH_VARIANTS = {
+    "A": dict(noise_std=0.0, target_speed=0.0),     # ideal: no image noise, fixed target
+    "B": dict(noise_std=20.0, target_speed=0.0),    # image noise, fixed target
+    "C": dict(noise_std=20.0, target_speed=0.01),   # image noise, moving target
+}
+
+N_ACTIONS = 9  # joint j in {0, 1, 2} moved by {-dtheta, 0, +dtheta}: action = 3 j + k
+
+
+class ArmReachBatch:
+    """N independent episodes stepped and rendered together (the batched core)."""
+
+    def __init__(self, num_envs: int, settings: ArmReachSettings | None = None,
+                 geometry: ArmGeometry | None = None, seed: int = 0, render_threads: int = 1):
+        self.n = int(num_envs)
+        self.s = settings or ArmReachSettings()
+        self.g = geometry or ArmGeometry()
+        self.renderer = ArmRenderer(self.g, self.s.image_size, self.s.image_size)
+        self.render_threads = render_threads
+        self.lo = np.asarray(self.g.joint_low, np.float32)
+        self.hi = np.asarray(self.g.joint_high, np.float32)
+        moves = np.zeros((N_ACTIONS, 3), np.float32)
+        for a in range(N_ACTIONS):
+            moves[a, a // 3] = (a % 3 - 1) * self.s.dtheta
+        self.moves = moves
+        k, size = self.s.frame_stack, self.s.image_size
+        self.observation_space = gym.spaces.Box(0, 255, (k, size, size), np.uint8)
+        self.action_space = gym.spaces.Discrete(N_ACTIONS)
+        self.q = np.zeros((self.n, 3), np.float32)
+        self.target = np.zeros((self.n, 2), np.float32)
+        self.target_vel = np.zeros((self.n, 2), np.float32)
+        self.steps = np.zeros(self.n, np.int64)
+        self.ret = np.zeros(self.n, np.float32)
+        self.dist = np.zeros(self.n, np.float32)
+        self.stack = np.zeros((self.n, k, size, size), np.uint8)
+        self.seed(seed)
+
+    def seed(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    # -- state --------------------------------------------------------------------------------
+    def _reachable(self, p: np.ndarray) -> np.ndarray:
+        """Targets an end effector can touch, above the body and inside the camera frame."""
+        g = self.g
+        inside = (np.abs(p[:, 0]) < g.extent_x[1] - 0.2) & (p[:, 1] > g.base_y + 0.3) & (p[:, 1] < g.extent_y[1] - 0.2)
+        d_base = np.minimum(np.hypot(p[:, 0] - g.base_x, p[:, 1] - g.base_y),
+                            np.hypot(p[:, 0] + g.base_x, p[:, 1] - g.base_y))
+        return inside & (d_base < 0.95 * g.reach)
+
+    def _sample(self, idx: np.ndarray) -> None:
+        """Random joint angles, and a target at the end effector of other random joint angles
+        (so it is reachable) far enough from where the arms start."""
+        todo = idx
+        while todo.size:
+            m = todo.size
+            self.q[todo] = self.rng.uniform(self.lo, self.hi, (m, 3))
+            q_t = self.rng.uniform(self.lo, self.hi, (m, 3)).astype(np.float32)
+            side = self.rng.integers(0, 2, m)
+            self.target[todo] = end_effectors(q_t, self.g)[np.arange(m), side]
+            d = self._distance(todo)
+            ok = self._reachable(self.target[todo]) & (d > self.s.min_start_distance)
+            todo = todo[~ok]
+        ang = self.rng.uniform(0, 2 * np.pi, idx.size)
+        self.target_vel[idx] = self.s.target_speed * np.stack([np.cos(ang), np.sin(ang)], -1)
+
+    def _distance(self, idx=slice(None)) -> np.ndarray:
+        ee = end_effectors(self.q[idx], self.g)
+        return np.linalg.norm(ee - self.target[idx, None], axis=-1).min(-1)
+
+    def _frames(self, idx=slice(None)) -> np.ndarray:
+        y = self.renderer.render_luma(forward_kinematics(self.q[idx], self.g), self.target[idx], self.render_threads)
+        if self.s.noise_std > 0:
+            y += self._noise(y.shape)
+        np.clip(y + 0.5, 0, 255, out=y)
+        return y.astype(np.uint8)
+
+    def _noise(self, shape) -> np.ndarray:
+        """Gaussian sensor noise. Drawing 7 M normals a step would cost more than rendering, so
+        each frame takes a random window of a large pre-drawn noise field, flipped at random."""
+        n, h, w = shape
+        if getattr(self, "_noise_field", None) is None:
+            field_rng = np.random.default_rng(self.rng.integers(1 << 32))
+            self._noise_field = field_rng.standard_normal((64, 2 * h, 2 * w), dtype=np.float32) * np.float32(self.s.noise_std)
+        f = self._noise_field
+        k = self.rng.integers(0, f.shape[0], n)
+        r0 = self.rng.integers(0, h, n)
+        c0 = self.rng.integers(0, w, n)
+        flat = (k * f.shape[1] * f.shape[2] + r0 * f.shape[2] + c0)[:, None, None]
+        out = f.reshape(-1).take(flat + np.arange(h)[None, :, None] * f.shape[2] + np.arange(w)[None, None, :])
+        flip = self.rng.random(n) < 0.5
+        out[flip] = out[flip, :, ::-1]
+        return out
+
+    # -- API ----------------------------------------------------------------------------------
+    def reset(self, mask: np.ndarray | None = None) -> np.ndarray:
+        idx = np.arange(self.n) if mask is None else np.flatnonzero(mask)
+        if idx.size:
+            self._sample(idx)
+            self.steps[idx] = 0
+            self.ret[idx] = 0
+            self.dist[idx] = self._distance(idx)
+            self.last_reset_pose = self.pose_vector()
+            stack = self.stack.copy()
+            stack[idx] = self._frames(idx)[:, None]
+            self.stack = stack
+        return self.stack
+
+    def step(self, action: np.ndarray):
+        action = np.asarray(action).reshape(self.n)
+        if action.dtype.kind not in "iu" or action.min() < 0 or action.max() >= N_ACTIONS:
+            raise ValueError(f"arm_reach: actions must be integers in [0, {N_ACTIONS - 1}]")
+        self.q = np.clip(self.q + self.moves[action], self.lo, self.hi)
+        if self.s.target_speed > 0:
+            self._move_target()
+        d = self._distance()
+        reward = np.where(d < self.dist - 1e-6, 1.0, np.where(d > self.dist + 1e-6, -1.0, 0.0)).astype(np.float32)
+        self.dist = d
+        self.steps += 1
+        self.ret += reward
+        success = d < self.s.success_radius
+        terminated = success | (self.ret < -1)
+        truncated = ~terminated & (self.steps >= self.s.max_steps)
+        stack = np.empty_like(self.stack)
+        stack[:, :-1] = self.stack[:, 1:]
+        stack[:, -1] = self._frames()
+        self.stack = stack
+        return stack, reward, terminated, truncated, {"success": success, "distance": d, "pose": self.pose_vector()}
+
+    def _move_target(self) -> None:
+        """Constant-speed drift that turns back where the target would leave the reachable set."""
+        turn = self.rng.normal(0, 0.3, self.n)
+        c, s = np.cos(turn), np.sin(turn)
+        v = self.target_vel
+        self.target_vel = np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], -1).astype(np.float32)
+        nxt = self.target + self.target_vel
+        ok = self._reachable(nxt)
+        self.target = np.where(ok[:, None], nxt, self.target)
+        self.target_vel[~ok] *= -1
+
+    # -- recording ----------------------------------------------------------------------------
+    camera_topic = "/arm/camera"
+    pose_size = 18
+
+    def pose_vector(self) -> np.ndarray:
+        """(N, 18): joints of both arms (2 x 4 points x 2) then the target (2), for recording."""
+        j = forward_kinematics(self.q, self.g).reshape(self.n, 16)
+        return np.concatenate([j, self.target], 1)
+
+    @staticmethod
+    def pose_topics(pose: np.ndarray) -> dict[str, np.ndarray]:
+        """Topic -> points (K, 3) in the world plane z = 0, from one ``pose_vector`` row."""
+        p = np.asarray(pose, np.float32)
+        z = lambda a: np.concatenate([a, np.zeros((len(a), 1), np.float32)], 1)  # noqa: E731
+        j = p[:16].reshape(2, 4, 2)
+        return {"/arm/left/joints": z(j[0]), "/arm/right/joints": z(j[1]), "/arm/target": z(p[16:18][None])}
+
+    def render_rgb(self, idx: int = 0) -> np.ndarray:
+        """The seed's 320x520 RGB view of one episode."""
+        j = forward_kinematics(self.q[idx:idx + 1], self.g)
+        return self.renderer.render_rgb(j, self.target[idx:idx + 1])[0]
+
+    def describe(self) -> dict:
+        return asdict(self.s)
+
+
+class ArmReachEnv(gym.Env):
+    """``uwrl/ArmReach-v0``: one arm. ``gymnasium.make("uwrl/ArmReach-v0", variant="B")``;
+    any ``ArmReachSettings`` field may be passed too."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
+
+    def __init__(self, variant: str = "A", render_mode: str | None = None, **settings):
+        if variant not in ARM_REACH_VARIANTS:
+            raise ValueError(f"unknown ArmReach variant '{variant}'; known: {', '.join(ARM_REACH_VARIANTS)}")
+        self.core = ArmReachBatch(1, ArmReachSettings(**{**ARM_REACH_VARIANTS[variant], **settings}))
+        self.observation_space = self.core.observation_space
+        self.action_space = self.core.action_space
+        self.render_mode = render_mode
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.core.seed(seed)
+        obs = self.core.reset()
+        return obs[0].copy(), {"distance": float(self.core.dist[0])}
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.core.step(np.asarray([action], np.int64))
+        return (obs[0].copy(), float(r[0]), bool(term[0]), bool(trunc[0]),
+                {"success": bool(info["success"][0]), "distance": float(info["distance"][0])})
+
+    def render(self):
+        return self.core.render_rgb(0) if self.render_mode == "rgb_array" else None
+
+
+@TASKS.register("arm_reach")
+def make_arm_reach(task_cfg: ArmReachSettings, sim: ArmGeometry, num_envs: int, seed: int, threads: int = 1) -> ArmReachBatch:
+    settings = ArmReachSettings(**{f: getattr(task_cfg, f) for f in ArmReachSettings.__dataclass_fields__})
+    return ArmReachBatch(num_envs, settings, sim, seed=seed, render_threads=threads)

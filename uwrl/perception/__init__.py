@@ -1,0 +1,8 @@
+"""Perception models (plain nn.Modules), registered under their config file's name."""
+from uwrl.registry import PERCEPTION
+
+
+@PERCEPTION.register("none")
+def no_perception(cfg, obs_spec=None):
+    """Raw observations go straight to the policy."""
+    return None

@@ -1,0 +1,148 @@
+"""Replay one recorded episode in Rerun: run.mcap -> replay.rrd (+ viewer if a display exists).
+
+Drawing lives here, reading lives in reader.py: replay only maps arrays to entities.
+"""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from . import topics as T
+from .reader import RecordingError, RunReader
+
+_IMAGES = (T.RAW_IMAGE, T.COMPRESSED_IMAGE)
+_LOCAL = ("--bind", "127.0.0.1")  # the viewer's gRPC and web servers default to 0.0.0.0
+
+
+def list_episodes(mcap_path):
+    """Plain-text table: episode, kind, steps, return, success (when the info has it)."""
+    rows = [f"{'episode':>7}  {'kind':<5}  {'steps':>6}  {'return':>10}  success"]
+    for e in RunReader(mcap_path).episodes():
+        success = e["info"].get("success", "-")
+        rows.append(f"{e['episode']:>7}  {e['kind']:<5}  {e['n_steps']:>6}  "
+                    f"{e['return']:>10.3f}  {success}")
+    return "\n".join(rows)
+
+
+def _world(topic):
+    return "/world/" + topic.lstrip("/")
+
+
+def _blueprint(images, geometry, n_q, has_action):
+    metrics = [rrb.TimeSeriesView(origin="/metrics", name="reward",
+                                  contents=["/metrics/reward", "/metrics/return"])]
+    if n_q:
+        metrics.append(rrb.TimeSeriesView(origin="/metrics/q_values", name="Q-values"))
+    if has_action:
+        metrics.append(rrb.TimeSeriesView(origin="/metrics/action", name="action"))
+    spatial = [rrb.Spatial2DView(origin=p, name=p) for p in images]
+    if geometry:
+        spatial.append(rrb.Spatial3DView(origin="/world", contents=geometry, name="geometry"))
+    if not spatial:
+        return rrb.Blueprint(rrb.Vertical(*metrics), collapse_panels=True)
+    return rrb.Blueprint(rrb.Horizontal(rrb.Grid(*spatial), rrb.Vertical(*metrics)),
+                         collapse_panels=True)
+
+
+def write_episode_rrd(mcap_path, episode, out_path, app_id="uwrl"):
+    """Writes episode `episode` to out_path; returns {entity path: rows logged}."""
+    reader = RunReader(mcap_path)
+    ep = reader.episode(episode)
+    schemas = {t: s for t, (s, _) in reader.topics().items() if t in ep}
+    images = {t: _world(t) for t, s in schemas.items() if s in _IMAGES}
+    shapes = {t: _world(t) for t, s in schemas.items() if s not in _IMAGES}
+    geometry = [p for t, p in shapes.items() for p in
+                ([p, p + "/path"] if schemas[t] == T.POSE else [p])]
+    q = ep.get("q_values")
+    n_q = 0 if q is None else q.shape[1]
+    a = ep["action"]
+    action = a[:, None] if a.ndim == 1 else a.reshape(len(a), -1)  # (T, action dims)
+
+    counts = {}
+    rec = rr.RecordingStream(app_id)
+    rec.save(out_path, default_blueprint=_blueprint(
+        list(images.values()), geometry, n_q, action.size > 0))
+
+    def log(path, *archetypes):
+        rec.log(path, *archetypes)
+        counts[path] = counts.get(path, 0) + 1
+
+    steps = ep["step"]
+    ret = np.cumsum(ep["reward"])
+    for i, s in enumerate(steps):
+        rec.set_time("step", sequence=int(s))
+        log("/metrics/reward", rr.Scalars(ep["reward"][i]))
+        log("/metrics/return", rr.Scalars(ret[i]))
+        for j in range(n_q):
+            log(f"/metrics/q_values/{j}", rr.Scalars(q[i, j]))
+        for j, a in enumerate(action[i]):
+            log("/metrics/action" + (f"/{j}" if action.shape[1] > 1 else ""), rr.Scalars(float(a)))
+
+    def at_step(topic):
+        """Step number current at each of the topic's messages."""
+        k = np.searchsorted(ep["log_time"], ep[topic + ".log_time"], side="right") - 1
+        return steps[np.clip(k, 0, None)] if len(steps) else np.arange(len(k))
+
+    for topic, path in images.items():
+        depth = ep[topic].dtype != np.uint8
+        for s, img in zip(at_step(topic), ep[topic]):
+            rec.set_time("step", sequence=int(s))
+            log(path, rr.DepthImage(img, meter=1000.0 if img.dtype == np.uint16 else 1.0)
+                if depth else rr.Image(img))
+    for topic, path in shapes.items():
+        kind = schemas[topic]
+        for i, (s, x) in enumerate(zip(at_step(topic), ep[topic])):
+            rec.set_time("step", sequence=int(s))
+            if kind == T.POSES:
+                log(path, rr.LineStrips3D([x[:, :3]]))
+            elif kind == T.POSE:
+                log(path, rr.Points3D([x[:3]], radii=0.02))
+                log(path + "/path", rr.LineStrips3D([ep[topic][: i + 1, :3]]))
+            else:  # FrameTransform
+                log(path, rr.Transform3D(translation=x[:3], quaternion=rr.Quaternion(xyzw=x[3:])),
+                    rr.TransformAxes3D(0.1))
+    rec.flush()
+    rec.disconnect()
+    return counts
+
+
+def _rerun_exe():
+    local = Path(sys.executable).with_name("rerun")
+    return str(local) if local.exists() else shutil.which("rerun")
+
+
+def replay_main(run_dir, episode, open_viewer=None):
+    """CLI body: list episodes, or write <run_dir>/replay.rrd and open it. Returns the exit code."""
+    run = Path(run_dir)
+    mcap = run / "run.mcap"
+    if not mcap.is_file():
+        print(f"replay: no run.mcap in {run} (fix: pass a run directory, "
+              "e.g. outputs/<exp>/<timestamp>)", file=sys.stderr)
+        return 2
+    try:
+        if episode is None:
+            print(list_episodes(mcap))
+            return 0
+        out = run / "replay.rrd"
+        counts = write_episode_rrd(mcap, int(episode), out)
+    except RecordingError as e:
+        print(f"replay: {e}", file=sys.stderr)
+        return 2
+    print(f"replay: wrote {out} ({sum(counts.values())} rows, {len(counts)} entities)")
+    if open_viewer is None:
+        open_viewer = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    exe = _rerun_exe()
+    if open_viewer and exe:
+        print(f"replay: opening the Rerun viewer on {out}")
+        subprocess.Popen([exe, *_LOCAL, str(out)], start_new_session=True)
+    else:
+        bind = " ".join(_LOCAL)
+        print(f"replay: no display; open it with `rerun {bind} {out}` on a desktop, "
+              f"or `rerun --web-viewer {bind} {out}` and browse http://127.0.0.1:9090")
+    return 0

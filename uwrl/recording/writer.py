@@ -1,0 +1,268 @@
+"""RunRecorder: the project's single MCAP writer.
+
+Built on mcap.writer.Writer directly so one file holds both Foxglove protobuf
+messages and uwrl's JSON messages, under one optional size budget.
+"""
+
+import json
+
+import cv2
+import numpy as np
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from . import topics as T
+
+try:
+    import zstandard  # noqa: F401
+    _COMPRESSION = CompressionType.ZSTD
+except ImportError:  # mcap falls back to what is installed
+    try:
+        import lz4.frame  # noqa: F401
+        _COMPRESSION = CompressionType.LZ4
+    except ImportError:
+        _COMPRESSION = CompressionType.NONE
+
+_MB = 1_000_000
+# encoding -> (cv2 extension, dtypes it keeps exactly; cv2 would silently squash others to 8 bit)
+_CV = {"png": (".png", (np.uint8, np.uint16)), "jpeg": (".jpg", (np.uint8,))}
+
+
+def _stamp(ns):
+    ns = int(ns)
+    return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
+
+
+def _pose(position, orientation):
+    x, y, z = (float(v) for v in position)
+    qx, qy, qz, qw = (float(v) for v in orientation)
+    return Pose(position=Vector3(x=x, y=y, z=z),
+                orientation=Quaternion(x=qx, y=qy, z=qz, w=qw))
+
+
+def _jsonable(obj):
+    """numpy scalars and arrays -> plain Python, for json.dumps(default=...)."""
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def _raw_encoding(a):
+    channels = a.shape[2] if a.ndim == 3 else 1
+    for name, (dtype, ch) in T.RAW_ENCODINGS.items():
+        if a.dtype == dtype and ch == channels and a.ndim in (2, 3):
+            return name
+    raise ValueError(f"no RawImage encoding for dtype {a.dtype} shape {a.shape} "
+                     "(fix: pass uint8 HxW / HxWx3, uint16 HxW or float32 HxW)")
+
+
+class RunRecorder:
+    """Writes one run to an MCAP file; tiny records survive a spent budget."""
+
+    def __init__(self, path, metadata=None, budget_mb=None, chunk_size=1 << 20):
+        self._file = open(path, "wb")
+        self._writer = Writer(self._file, chunk_size=chunk_size,
+                              compression=_COMPRESSION, enable_crcs=True)
+        self._writer.start(profile="", library="uwrl")
+        self._budget = None if budget_mb is None else int(budget_mb * _MB)
+        self._schemas, self._channels, self._open = {}, {}, {}
+        self._pos = self._file.tell()
+        self._last_time = -1
+        self._closed = False
+        self.bytes_written = 0
+        self.dropped = 0
+        for name, data in (metadata or {}).items():
+            self.metadata(name, data)
+
+    # -- plumbing ----------------------------------------------------------
+    def has_room(self, nbytes):
+        """True when nbytes more payload fits the budget (lets a caller skip an episode)."""
+        return self._budget is None or self.bytes_written + nbytes <= self._budget
+
+    def _schema_id(self, name):
+        if name not in self._schemas:
+            if name in T.PROTOBUF:
+                data = build_file_descriptor_set(T.PROTOBUF[name]).SerializeToString()
+                self._schemas[name] = self._writer.register_schema(name, "protobuf", data)
+            else:
+                data = json.dumps(T.JSON_SCHEMAS[name]).encode()
+                self._schemas[name] = self._writer.register_schema(name, "jsonschema", data)
+        return self._schemas[name]
+
+    def _channel(self, topic, schema):
+        if topic not in self._channels:
+            encoding = "protobuf" if schema in T.PROTOBUF else "json"
+            cid = self._writer.register_channel(topic, encoding, self._schema_id(schema))
+            self._channels[topic] = [cid, schema, 0]
+        entry = self._channels[topic]
+        if entry[1] != schema:
+            raise ValueError(f"topic {topic} holds {entry[1]}, not {schema} (fix: use another topic)")
+        return entry
+
+    def _write(self, topic, schema, log_time_ns, message):
+        if self._closed:
+            raise ValueError("RunRecorder is closed (fix: record before close())")
+        if schema in T.PROTOBUF:
+            data = message.SerializeToString()
+        else:
+            data = json.dumps(message, default=_jsonable, separators=(",", ":")).encode()
+        if schema not in T.ALWAYS_WRITTEN and not self.has_room(len(data)):
+            self.dropped += 1
+            return False
+        entry = self._channel(topic, schema)
+        log_time_ns = int(log_time_ns)
+        self._writer.add_message(entry[0], log_time_ns, data, log_time_ns, entry[2])
+        entry[2] += 1
+        self.bytes_written += len(data)
+        self._last_time = max(self._last_time, log_time_ns)
+        self._sync()
+        return True
+
+    def _sync(self):
+        """Push each finished chunk to the OS so a killed run keeps it."""
+        if self._file.tell() != self._pos:
+            self._file.flush()
+            self._pos = self._file.tell()
+
+    def copy_from(self, reader) -> int:
+        """Append every message of another recording (a resumed run's earlier part); the
+        budget counts them. Returns the number copied."""
+        n = 0
+        for schema, topic, log_time, data in reader.raw_messages():
+            entry = self._channel(topic, schema)
+            self._writer.add_message(entry[0], log_time, data, log_time, entry[2])
+            entry[2] += 1
+            self.bytes_written += len(data)
+            self._last_time = max(self._last_time, log_time)
+            n += 1
+        for name, data in reader.metadata().items():
+            if name not in ("config", "versions"):
+                self.metadata(name, data)
+        self._sync()
+        return n
+
+    # -- episodes, steps, metrics -------------------------------------------
+    def begin_episode(self, episode, kind, info=None, log_time_ns=None):
+        """Marks the start; log_time_ns defaults to just after the latest message."""
+        if kind not in ("train", "eval"):
+            raise ValueError(f"episode kind {kind!r} (fix: 'train' or 'eval')")
+        self._open[int(episode)] = kind
+        t = self._last_time + 1 if log_time_ns is None else log_time_ns
+        self._write(T.EPISODE_TOPIC, T.EPISODE, t, {
+            "episode": int(episode), "kind": kind, "event": "begin", "info": info or {}})
+
+    def end_episode(self, episode, info=None, log_time_ns=None):
+        """Marks the end; log_time_ns defaults to the latest message's time."""
+        if int(episode) not in self._open:
+            raise ValueError(f"end_episode({episode}) without begin_episode({episode})")
+        kind = self._open.pop(int(episode))
+        t = max(self._last_time, 0) if log_time_ns is None else log_time_ns
+        self._write(T.EPISODE_TOPIC, T.EPISODE, t, {
+            "episode": int(episode), "kind": kind, "event": "end", "info": info or {}})
+
+    def step(self, log_time_ns, episode, step, action, reward, done, q_values=None, extra=None):
+        q = [] if q_values is None else np.asarray(q_values, dtype=float).ravel()
+        return self._write(T.STEP_TOPIC, T.STEP, log_time_ns, {
+            "episode": int(episode), "step": int(step), "action": np.asarray(action).tolist(),
+            "reward": float(reward), "done": bool(done), "q_values": q, "extra": extra or {}})
+
+    def scalars(self, log_time_ns, frames, values):
+        return self._write(T.SCALARS_TOPIC, T.SCALARS, log_time_ns, {
+            "frames": int(frames), "values": {k: float(v) for k, v in values.items()}})
+
+    def log(self, log_time_ns, level, message):
+        """level: a foxglove.Log level name ('info', 'warning', ...) or its number."""
+        if isinstance(level, str):
+            level = T.Log.Level.Value(level.upper())
+        return self._write(T.LOG_TOPIC, T.LOG, log_time_ns, T.Log(
+            timestamp=_stamp(log_time_ns), level=level, message=str(message), name="uwrl"))
+
+    def metadata(self, name, data):
+        if self._closed:
+            raise ValueError("RunRecorder is closed (fix: record before close())")
+        data = {str(k): str(v) for k, v in data.items()}
+        self._writer.add_metadata(name, data)
+        self.bytes_written += len(name) + sum(len(k) + len(v) for k, v in data.items())
+        self._sync()
+
+    # -- sensors and geometry ----------------------------------------------
+    def image(self, topic, log_time_ns, array, frame_id="camera", encoding=None):
+        """Raw (mono8, rgb8, 16UC1, 32FC1) unless encoding is 'png' or 'jpeg'."""
+        a = np.ascontiguousarray(array)
+        if encoding is None:
+            name = _raw_encoding(a)
+            a = a.astype(T.RAW_ENCODINGS[name][0], copy=False)
+            msg = T.RawImage(timestamp=_stamp(log_time_ns), frame_id=frame_id,
+                             width=a.shape[1], height=a.shape[0], encoding=name,
+                             step=a.strides[0], data=a.tobytes())
+            return self._write(topic, T.RAW_IMAGE, log_time_ns, msg)
+        if encoding not in _CV:
+            raise ValueError(f"image encoding {encoding!r} (fix: None, 'png' or 'jpeg')")
+        ext, dtypes = _CV[encoding]
+        if a.dtype not in dtypes or a.ndim not in (2, 3):
+            raise ValueError(f"cannot store {a.dtype} {a.shape} as {encoding} "
+                             "(fix: png takes uint8/uint16, jpeg takes uint8, or pass encoding=None)")
+        ok, buf = cv2.imencode(ext, cv2.cvtColor(a, cv2.COLOR_RGB2BGR) if a.ndim == 3 else a)
+        if not ok:
+            raise ValueError(f"cv2 could not encode {a.dtype} {a.shape} as {encoding}")
+        msg = T.CompressedImage(timestamp=_stamp(log_time_ns), frame_id=frame_id,
+                                data=buf.tobytes(), format=encoding)
+        return self._write(topic, T.COMPRESSED_IMAGE, log_time_ns, msg)
+
+    def pose(self, topic, log_time_ns, position, orientation_xyzw, frame_id="world"):
+        msg = T.PoseInFrame(timestamp=_stamp(log_time_ns), frame_id=frame_id,
+                            pose=_pose(position, orientation_xyzw))
+        return self._write(topic, T.POSE, log_time_ns, msg)
+
+    def poses(self, topic, log_time_ns, positions, orientations=None, frame_id="world"):
+        """K poses in one message, e.g. the joints of an arm; orientations default to identity."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 3)
+        if orientations is None:
+            orientations = np.tile([0.0, 0.0, 0.0, 1.0], (len(positions), 1))
+        msg = T.PosesInFrame(timestamp=_stamp(log_time_ns), frame_id=frame_id,
+                             poses=[_pose(p, q) for p, q in zip(positions, orientations)])
+        return self._write(topic, T.POSES, log_time_ns, msg)
+
+    def transform(self, topic, log_time_ns, parent, child, translation, rotation_xyzw):
+        p = _pose(translation, rotation_xyzw)
+        msg = T.FrameTransform(timestamp=_stamp(log_time_ns), parent_frame_id=parent,
+                               child_frame_id=child, translation=p.position,
+                               rotation=p.orientation)
+        return self._write(topic, T.TRANSFORM, log_time_ns, msg)
+
+    def calibration(self, topic, log_time_ns, width, height, K, frame_id="camera"):
+        k = np.asarray(K, dtype=float).reshape(3, 3)
+        p = np.hstack([k, np.zeros((3, 1))])
+        msg = T.CameraCalibration(timestamp=_stamp(log_time_ns), frame_id=frame_id,
+                                  width=int(width), height=int(height),
+                                  distortion_model="plumb_bob", D=[0.0] * 5,
+                                  K=k.ravel().tolist(), R=np.eye(3).ravel().tolist(),
+                                  P=p.ravel().tolist())
+        return self._write(topic, T.CALIBRATION, log_time_ns, msg)
+
+    # -- lifetime ------------------------------------------------------------
+    def close(self):
+        """Writes the summary and footer; safe to call twice."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,2 @@
+"""Simulator backends: physics and rendering only (no rewards, no torch)."""
+from uwrl.sim import arm2d  # noqa: F401

@@ -1,0 +1,353 @@
+"""Fossen 6-DOF underwater-vehicle model, batched over N vehicles (NumPy, float64).
+
+Equations (Fossen 2011, "Handbook of Marine Craft Hydrodynamics and Motion Control")::
+
+    eta_dot = J(eta) nu                                           (kinematics, eq. 2.40)
+    M_RB nu_dot + C_RB(nu) nu + M_A nu_r_dot + C_A(nu_r) nu_r
+                + D(nu_r) nu_r + g(eta) = tau                     (eq. 10.1-style, relative velocity)
+
+* eta = (x, y, z, phi, theta, psi): position in world NED (m) and ZYX Euler angles (rad).
+* nu = (u, v, w, p, q, r): body FRD linear (m/s) and angular (rad/s) velocity about CO.
+* nu_c = (R^T v_c, 0, 0, 0): current in body axes (v_c world NED, irrotational), and
+  nu_r = nu - nu_c. With v_c constant in the world over a physics step,
+  nu_c_dot = (-omega x R^T v_c, 0), so the equation solved for nu_dot is::
+
+      M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta) + M_A nu_c_dot
+
+  with **M = M_RB + M_A** (added mass is inside the mass matrix, constant, inverted once;
+  nothing is lagged, so Z_wdot > m is stable at any usual step).
+* M_RB about CO with CG offset r_g (eq. 3.44); I_b = I_g - m S(r_g)^2.
+* C_RB(nu) nu = [m (w x v + w x (w x r_g)); w x I_b w + m r_g x (w x v)], i.e. the
+  linear-velocity-independent skew-symmetric parametrisation (eq. 3.57-3.63).
+* C_A(nu_r) = [[0, -S(a1)], [-S(a1), -S(a2)]] with (a1, a2) = M_A nu_r (eq. 6.43/6.46,
+  Kirchhoff form, skew-symmetric). Its yaw row gives the Munk moment
+  N = (Y_vdot - X_udot) u_r v_r (derivatives negative).
+* D(nu_r) = diag(d_lin) + diag(d_quad) |nu_r| (magnitudes from the vehicle YAML).
+* g(eta) from W = m g at r_g and B = rho g V at r_b (eq. 4.6, written with R^T e3).
+* Thrusters: tau = B f (see :mod:`uwrl.sim.thrusters`), f first-order toward the curve
+  value of the command (exact exponential, evaluated at each RK4 stage time).
+
+Integration: classic RK4 with a fixed physics step ``1/physics_hz``; ``step`` advances one
+control period = ``physics_hz/control_hz`` (a checked integer) physics steps with the
+thruster command held. Orientation is integrated internally as a **unit quaternion**
+(x, y, z, w), q_dot = 0.5 q (x) (omega, 0), renormalised after every physics step, so
+there is no Euler singularity at pitch +-90 deg; ``eta`` is reported with ZYX Euler angles
+(:func:`uwrl.sim.frames.quat_to_euler`, phi/psi ill-defined exactly at gimbal lock).
+The current is held constant over each physics step and advanced (exactly) after it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .current import CurrentModel
+from .frames import cross, euler_to_quat, euler_to_rotmat, quat_multiply, quat_normalize, quat_to_euler, quat_to_rotmat, skew
+from .thrusters import ThrusterModel
+from .vehicles import VehicleParams
+
+__all__ = [
+    "FossenModel", "check_rates",
+    "coriolis_rb", "coriolis_added", "damping", "restoring",
+    "coriolis_rb_matrix", "coriolis_added_matrix",
+]
+
+
+# --------------------------------------------------------------------- settings
+def check_rates(physics_hz: float, control_hz: float) -> int:
+    """Return the number of physics substeps per control period, or raise a one-line ValueError."""
+    try:
+        ph, ch = float(physics_hz), float(control_hz)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"physics_hz={physics_hz!r} and control_hz={control_hz!r} must be numbers (fix: e.g. physics_hz=240, control_hz=20)"
+        ) from None
+    if not (math.isfinite(ph) and math.isfinite(ch) and ph > 0 and ch > 0):
+        raise ValueError(
+            f"physics_hz={physics_hz} and control_hz={control_hz} must be positive finite rates (fix: e.g. physics_hz=240, control_hz=20)"
+        )
+    ratio = ph / ch
+    k = round(ratio)
+    if k < 1 or abs(ratio - k) > 1e-9 * max(1.0, ratio):
+        hint = ", ".join(f"{ph / j:g}" for j in (1, 2, 3, 4, 6, 8, 12) if ph / j <= ph)
+        raise ValueError(
+            f"physics_hz={physics_hz:g} is not an integer multiple of control_hz={control_hz:g} (ratio {ratio:.4g}) "
+            f"(fix: set control_hz to physics_hz/k for an integer k, e.g. {hint})"
+        )
+    return int(k)
+
+
+# -------------------------------------------------------------- force terms (pure)
+def coriolis_rb(mass: float, r_g: np.ndarray, I_b: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """C_RB(nu) nu, (N, 6). I_b is the inertia about CO."""
+    v, w = nu[..., :3], nu[..., 3:]
+    wxv = cross(w, v)
+    rg = np.broadcast_to(r_g, v.shape)
+    lin = mass * (wxv + cross(w, cross(w, rg)))
+    ang = cross(w, w @ I_b.T) + mass * cross(rg, wxv)
+    return np.concatenate([lin, ang], axis=-1)
+
+
+def coriolis_added(M_A: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
+    """C_A(nu_r) nu_r = [w x a1; v x a1 + w x a2], (a1, a2) = M_A nu_r, (N, 6)."""
+    a = nu_r @ M_A.T
+    a1, a2 = a[..., :3], a[..., 3:]
+    v, w = nu_r[..., :3], nu_r[..., 3:]
+    return np.concatenate([cross(w, a1), cross(v, a1) + cross(w, a2)], axis=-1)
+
+
+def damping(d_lin: np.ndarray, d_quad: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
+    """D(nu_r) nu_r = (d_lin + d_quad |nu_r|) * nu_r (diagonal, magnitudes), (N, 6)."""
+    return (d_lin + d_quad * np.abs(nu_r)) * nu_r
+
+
+def restoring(W: float, B: float, r_g: np.ndarray, r_b: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """g(eta) (Fossen eq. 4.6) from body->world rotations R (N, 3, 3), (N, 6)."""
+    e3b = R[..., 2, :]  # R^T e3: world "down" in body axes
+    f = (W - B) * e3b
+    m = cross(W * np.asarray(r_g) - B * np.asarray(r_b), e3b)
+    return -np.concatenate([f, m], axis=-1)
+
+
+def coriolis_rb_matrix(p: VehicleParams, nu) -> np.ndarray:
+    """C_RB(nu) as matrices (N, 6, 6) (for analysis/tests; the model uses the vector form)."""
+    nu = np.atleast_2d(np.asarray(nu, np.float64))
+    w = nu[:, 3:]
+    Sw = skew(w)
+    Sg = skew(p.r_g)
+    C = np.zeros((nu.shape[0], 6, 6))
+    C[:, :3, :3] = p.mass * Sw
+    C[:, :3, 3:] = -p.mass * Sw @ Sg
+    C[:, 3:, :3] = p.mass * Sg @ Sw
+    C[:, 3:, 3:] = -skew(w @ p.inertia_co.T)
+    return C
+
+
+def coriolis_added_matrix(p: VehicleParams, nu_r) -> np.ndarray:
+    """C_A(nu_r) as matrices (N, 6, 6), Fossen eq. 6.43 form."""
+    nu_r = np.atleast_2d(np.asarray(nu_r, np.float64))
+    a = nu_r @ p.M_A.T
+    S1, S2 = skew(a[:, :3]), skew(a[:, 3:])
+    C = np.zeros((nu_r.shape[0], 6, 6))
+    C[:, :3, 3:] = -S1
+    C[:, 3:, :3] = -S1
+    C[:, 3:, 3:] = -S2
+    return C
+
+
+# ------------------------------------------------------------------------ model
+class FossenModel:
+    """N vehicles of one type, integrated together.
+
+    Args:
+        params: the vehicle (:func:`uwrl.sim.vehicles.load_vehicle`).
+        n: number of vehicles (rows of every array).
+        physics_hz: physics (RK4) rate, Hz.
+        control_hz: control rate, Hz; ``physics_hz / control_hz`` must be an integer.
+        current: optional :class:`CurrentModel` with the same ``n`` (world NED current).
+
+    State arrays (copies): ``eta`` (n, 6), ``nu`` (n, 6), ``quat`` (n, 4) xyzw, ``thrust``
+    (n, n_thr) N. ``step(cmd)`` advances one control period; ``time`` counts seconds since
+    the last full ``reset()`` (partial resets leave it alone).
+    """
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        n: int = 1,
+        physics_hz: float = 240.0,
+        control_hz: float = 20.0,
+        current: CurrentModel | None = None,
+    ):
+        if int(n) < 1:
+            raise ValueError(f"n must be >= 1 vehicles, got {n} (fix: n=1 or more)")
+        self.params = params
+        self.n = int(n)
+        self.substeps = check_rates(physics_hz, control_hz)
+        self.physics_hz = float(physics_hz)
+        self.control_hz = float(control_hz)
+        self.dt = 1.0 / self.physics_hz
+        self.control_dt = self.substeps * self.dt
+        if current is not None and current.n != self.n:
+            raise ValueError(f"current has n={current.n} rows but the model n={self.n} (fix: CurrentModel(n={self.n}, ...))")
+        self.current = current
+        self.thrusters = ThrusterModel.from_params(params)
+        self.n_thrusters = self.thrusters.n
+        # constants
+        self._m = params.mass
+        self._rg = np.array(params.r_g)
+        self._rb = np.array(params.r_b)
+        self._Ib = params.inertia_co
+        self._MA = params.M_A
+        self._MRB = params.M_RB
+        self._M = self._MRB + self._MA
+        self._Minv_T = np.linalg.inv(self._M).T
+        self._W = params.weight
+        self._B = params.buoyancy
+        self._dl = np.array(params.damping_linear)
+        self._dq = np.array(params.damping_quadratic)
+        self._BT = self.thrusters.B.T  # (n_thr, 6)
+        self._a_half = self.thrusters.decay(0.5 * self.dt)
+        self._a_full = self.thrusters.decay(self.dt)
+        # state
+        self._pos = np.zeros((self.n, 3))
+        self._quat = np.zeros((self.n, 4))
+        self._quat[:, 3] = 1.0
+        self._nu = np.zeros((self.n, 6))
+        self._thrust = np.zeros((self.n, self.n_thrusters))
+        self.time = 0.0
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, eta=None, nu=None, idx=None, thrust=None) -> None:
+        """Set the state of all vehicles, or of rows ``idx`` (indices or boolean mask).
+
+        eta (k, 6) or (6,) NED + ZYX Euler; nu (k, 6) or (6,) body FRD; thrust (k, n_thr) N.
+        Missing values are zero. The current's random part is redrawn for those rows.
+        """
+        rows = np.arange(self.n) if idx is None else np.arange(self.n)[idx]
+        k = rows.size
+        eta = np.broadcast_to(np.zeros(6) if eta is None else np.asarray(eta, np.float64), (k, 6))
+        nu = np.broadcast_to(np.zeros(6) if nu is None else np.asarray(nu, np.float64), (k, 6))
+        thr = np.broadcast_to(
+            np.zeros(self.n_thrusters) if thrust is None else np.asarray(thrust, np.float64), (k, self.n_thrusters)
+        )
+        self._pos[rows] = eta[:, :3]
+        self._quat[rows] = euler_to_quat(eta[:, 3:6])
+        self._nu[rows] = nu
+        self._thrust[rows] = thr
+        if idx is None:
+            self.time = 0.0
+        if self.current is not None:
+            self.current.reset(idx)
+
+    @property
+    def eta(self) -> np.ndarray:
+        """(n, 6): position NED (m) and ZYX Euler angles (rad)."""
+        return np.concatenate([self._pos, quat_to_euler(self._quat)], axis=1)
+
+    @property
+    def nu(self) -> np.ndarray:
+        """(n, 6): body FRD velocities (m/s, rad/s)."""
+        return self._nu.copy()
+
+    @property
+    def position(self) -> np.ndarray:
+        return self._pos.copy()
+
+    @property
+    def quat(self) -> np.ndarray:
+        """(n, 4) body(FRD)->world(NED) unit quaternion, (x, y, z, w)."""
+        return self._quat.copy()
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(n, 3, 3) body->world rotation matrices."""
+        return quat_to_rotmat(self._quat)
+
+    @property
+    def world_velocity(self) -> np.ndarray:
+        """(n, 3) linear velocity in world NED (m/s)."""
+        return np.einsum("nij,nj->ni", self.rotation, self._nu[:, :3])
+
+    @property
+    def thrust(self) -> np.ndarray:
+        """(n, n_thr) present thrust of each thruster (N)."""
+        return self._thrust.copy()
+
+    @property
+    def current_velocity(self) -> np.ndarray:
+        """(n, 3) current in world NED (m/s); zeros without a current model."""
+        return np.zeros((self.n, 3)) if self.current is None else self.current.velocity.copy()
+
+    # -------------------------------------------------------------- dynamics
+    def _accel_R(self, R: np.ndarray, nu: np.ndarray, tau: np.ndarray, vc: np.ndarray | None) -> np.ndarray:
+        if vc is None:
+            nu_r = nu
+            rhs = tau - coriolis_rb(self._m, self._rg, self._Ib, nu)
+        else:
+            vcb = np.einsum("nji,nj->ni", R, vc)
+            nu_r = nu.copy()
+            nu_r[:, :3] -= vcb
+            rhs = tau - coriolis_rb(self._m, self._rg, self._Ib, nu)
+            # + M_A nu_c_dot, nu_c_dot = (-w x v_c_body, 0) for a current constant in the world
+            rhs = rhs + (-cross(nu[:, 3:], vcb)) @ self._MA[:, :3].T
+        rhs = rhs - coriolis_added(self._MA, nu_r) - damping(self._dl, self._dq, nu_r)
+        rhs = rhs - restoring(self._W, self._B, self._rg, self._rb, R)
+        return rhs @ self._Minv_T
+
+    def _as_batch(self, a, width: int, what: str) -> np.ndarray:
+        a = np.asarray(a, dtype=np.float64)
+        try:
+            return np.broadcast_to(a, (self.n, width))
+        except ValueError:
+            raise ValueError(f"{what} has shape {a.shape}, expected ({self.n}, {width}) (fix: one row per vehicle)") from None
+
+    def accel(self, eta, nu, tau, current_world=None) -> np.ndarray:
+        """nu_dot (k, 6) for states eta (k, 6), nu (k, 6) under body wrench tau (k, 6).
+
+        Pure (does not touch the model state). ``current_world`` (k, 3) NED current or None
+        (no current). tau includes thrusters and any external wrench, FRD about CO.
+        """
+        eta = np.atleast_2d(np.asarray(eta, np.float64))
+        nu = np.atleast_2d(np.asarray(nu, np.float64))
+        tau = np.broadcast_to(np.asarray(tau, np.float64), nu.shape)
+        vc = None if current_world is None else np.broadcast_to(np.asarray(current_world, np.float64), (nu.shape[0], 3))
+        return self._accel_R(euler_to_rotmat(eta[:, 3:6]), nu, tau, vc)
+
+    def body_wrench(self, eta, nu, tau, current_world=None) -> np.ndarray:
+        """Effective wrench (k, 6), FRD about CO, for driving a plain rigid body (e.g. PyBullet).
+
+        Returns ``M_RB nu_dot + C_RB(nu) nu`` with ``nu_dot = accel(...)``: applied to a rigid
+        body of mass m and inertia I_b it reproduces the Fossen acceleration *including*
+        added mass, Coriolis, damping, restoring (gravity and buoyancy!) and ``tau``. So turn
+        the engine's own gravity off for that body. For a body whose frame is at the CG
+        (PyBullet's inertial frame) with r_g != 0, use the moment ``M - r_g x F``.
+        """
+        nu = np.atleast_2d(np.asarray(nu, np.float64))
+        nd = self.accel(eta, nu, tau, current_world)
+        return nd @ self._MRB.T + coriolis_rb(self._m, self._rg, self._Ib, nu)
+
+    def _deriv(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray, vc):
+        R = quat_to_rotmat(q)
+        p_dot = np.einsum("nij,nj->ni", R, nu[:, :3])
+        wq = np.concatenate([nu[:, 3:], np.zeros((nu.shape[0], 1))], axis=1)
+        q_dot = 0.5 * quat_multiply(q, wq)
+        return p_dot, q_dot, self._accel_R(R, nu, tau, vc)
+
+    def _physics_step(self, f_cmd: np.ndarray, tau_ext: np.ndarray | None) -> None:
+        dt = self.dt
+        vc = None if self.current is None else self.current.velocity
+        f0 = self._thrust
+        df = f0 - f_cmd
+        f_half = f_cmd + df * self._a_half
+        f_end = f_cmd + df * self._a_full
+        tau0, tauh, tau1 = f0 @ self._BT, f_half @ self._BT, f_end @ self._BT
+        if tau_ext is not None:
+            tau0, tauh, tau1 = tau0 + tau_ext, tauh + tau_ext, tau1 + tau_ext
+        p, q, nu = self._pos, self._quat, self._nu
+        k1p, k1q, k1v = self._deriv(q, nu, tau0, vc)
+        k2p, k2q, k2v = self._deriv(q + 0.5 * dt * k1q, nu + 0.5 * dt * k1v, tauh, vc)
+        k3p, k3q, k3v = self._deriv(q + 0.5 * dt * k2q, nu + 0.5 * dt * k2v, tauh, vc)
+        k4p, k4q, k4v = self._deriv(q + dt * k3q, nu + dt * k3v, tau1, vc)
+        s = dt / 6.0
+        self._pos = p + s * (k1p + 2.0 * k2p + 2.0 * k3p + k4p)
+        self._quat = quat_normalize(q + s * (k1q + 2.0 * k2q + 2.0 * k3q + k4q))
+        self._nu = nu + s * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        self._thrust = f_end
+        if self.current is not None:
+            self.current.step(dt)
+        self.time += dt
+
+    def step(self, thruster_cmd, tau_ext=None) -> None:
+        """Advance one control period (``substeps`` physics steps) with the command held.
+
+        thruster_cmd: (n, n_thr) commands, saturated to [-1, 1] and mapped through the
+        thrust curve. tau_ext: optional (n, 6) extra body wrench (FRD, about CO; N, N m),
+        held over the period (tethers, disturbances, tests).
+        """
+        cmd = self._as_batch(thruster_cmd, self.n_thrusters, "thruster_cmd")
+        f_cmd = self.thrusters.thrust_curve(cmd)
+        ext = None if tau_ext is None else self._as_batch(tau_ext, 6, "tau_ext")
+        for _ in range(self.substeps):
+            self._physics_step(f_cmd, ext)

@@ -1,0 +1,32 @@
+"""Learning curves (success rate, return, max-Q vs frames) as one PNG."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+PANELS = (("eval/success_rate", "success rate"), ("eval/mean_return", "return"), ("eval/mean_max_q", "mean max Q"))
+
+
+def plot_curves(history: list[dict], path: Path, title: str = "", settings: dict | None = None) -> None:
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
+    for ax, (key, label) in zip(axes, PANELS):
+        rows = [r for r in history if key in r]
+        ax.plot([r["frames"] for r in rows], [r[key] for r in rows], marker="o", ms=3, label="eval (val seeds)")
+        train_key = key.replace("eval/", "train/")
+        trows = [r for r in history if train_key in r]
+        if trows:
+            ax.plot([r["frames"] for r in trows], [r[train_key] for r in trows], alpha=0.5, label="train")
+        ax.set_xlabel("frames")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if settings:
+        title += "\n" + ", ".join(f"{k}={v}" for k, v in settings.items())
+    fig.suptitle(title, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

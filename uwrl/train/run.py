@@ -1,0 +1,206 @@
+"""A run directory and everything that outlives the process: resolved config, MCAP recording,
+checkpoints, metrics history, curves, the final table. One home for all trainers."""
+from __future__ import annotations
+
+import json
+import random
+import shutil
+import signal
+import sys
+import time
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from uwrl.recording import RunReader, RunRecorder
+
+VERSIONED = ("uwrl", "torch", "torchrl", "tensordict", "gymnasium", "numpy", "pybullet", "mcap",
+             "rerun-sdk", "hydra-core")
+
+
+class Interrupted(Exception):
+    """SIGINT / SIGTERM arrived; the trainer checkpoints and exits."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def package_versions() -> dict[str, str]:
+    out = {}
+    for name in VERSIONED:
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "absent"
+    return out
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def rng_state() -> dict:
+    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+
+
+def set_rng_state(s: dict) -> None:
+    random.setstate(s["python"])
+    np.random.set_state(s["numpy"])
+    torch.set_rng_state(s["torch"])
+
+
+class Run:
+    """Owns ``run_dir``: ``config.yaml``, ``run.mcap``, ``checkpoints/``, ``history.json``,
+    ``metrics.json``, ``curves.png``."""
+
+    def __init__(self, run_dir: Path, cfg, resume: bool = False):
+        self.dir = Path(run_dir)
+        self.cfg = cfg
+        self.ckpt_dir = self.dir / "checkpoints"
+        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+        self.history: list[dict] = []
+        self.episode_id = 0
+        self.t_start = time.time()
+        self.wall_before = 0.0
+        (self.dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        mcap_path = self.dir / "run.mcap"
+        previous = None
+        if resume and mcap_path.exists():
+            previous = self.dir / "run.before-resume.mcap"
+            shutil.move(mcap_path, previous)
+        meta = {"config": {"yaml": OmegaConf.to_yaml(cfg, resolve=True)}, "versions": package_versions(),
+                "task": {k: str(v) for k, v in OmegaConf.to_container(cfg.task, resolve=True).items()}}
+        lg = cfg.logger
+        self.recorder = RunRecorder(mcap_path, metadata=meta, budget_mb=lg.budget_mb) if lg.record else None
+        if previous is not None and self.recorder is not None:
+            self.recorder.copy_from(RunReader(previous))
+            previous.unlink()
+        self._old_handlers = {}
+
+    # -- signals ------------------------------------------------------------------------------
+    def __enter__(self):
+        def handler(signum, frame):
+            raise Interrupted(signum)
+
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old_handlers[s] = signal.signal(s, handler)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old_handlers.items():
+            signal.signal(s, h)
+        self.close()
+        return False
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+
+    # -- metrics ------------------------------------------------------------------------------
+    @property
+    def wall(self) -> float:
+        return self.wall_before + time.time() - self.t_start
+
+    def log(self, frames: int, values: dict[str, float]) -> None:
+        row = {"frames": int(frames), "wall_s": round(self.wall, 2), **{k: float(v) for k, v in values.items()}}
+        self.history.append(row)
+        if self.recorder is not None:
+            self.recorder.scalars(time.time_ns(), frames, values)
+        (self.dir / "history.json").write_text(json.dumps(self.history))
+
+    # -- checkpoints --------------------------------------------------------------------------
+    def save(self, state: dict, buffer=None) -> Path:
+        """Atomic: write beside, then rename, so a kill mid-save keeps the previous one."""
+        path = self.ckpt_dir / "last.pt"
+        tmp = self.ckpt_dir / "last.pt.tmp"
+        state = {**state, "history": self.history, "episode_id": self.episode_id, "wall_s": self.wall,
+                 "rng": rng_state(), "format": "uwrl-checkpoint-1"}
+        torch.save(state, tmp)
+        if buffer is not None:
+            bdir, btmp = self.ckpt_dir / "buffer", self.ckpt_dir / "buffer.tmp"
+            shutil.rmtree(btmp, ignore_errors=True)
+            buffer.dumps(btmp)
+            shutil.rmtree(bdir, ignore_errors=True)
+            btmp.rename(bdir)
+        tmp.replace(path)
+        return path
+
+    @staticmethod
+    def load(run_dir: Path) -> dict:
+        path = Path(run_dir) / "checkpoints" / "last.pt"
+        if not path.is_file():
+            raise FileNotFoundError(f"no checkpoint at {path} (fix: pass a run directory that has checkpoints/last.pt)")
+        try:
+            state = torch.load(path, weights_only=False)
+        except Exception as e:  # corrupt / foreign file
+            raise ValueError(f"checkpoint {path} is unreadable ({type(e).__name__}); fix: resume from another run") from None
+        if not isinstance(state, dict) or state.get("format") != "uwrl-checkpoint-1":
+            raise ValueError(f"{path} is not a uwrl checkpoint (fix: pass a run directory written by uwrl)")
+        return state
+
+    def restore(self, state: dict) -> None:
+        self.history = list(state["history"])
+        self.episode_id = int(state["episode_id"])
+        self.wall_before = float(state["wall_s"])
+        set_rng_state(state["rng"])
+
+    # -- episodes -----------------------------------------------------------------------------
+    def record_episode(self, kind: str, ep: dict, frames: int, camera_topic: str, pose_topics) -> bool:
+        """Write one finished episode (frames, poses, steps) as a contiguous block; skipped as a
+        whole when it would not fit the budget."""
+        rec = self.recorder
+        if rec is None:
+            return False
+        images = ep["frames"]
+        approx = sum(im.size for im in images) // 3 + 200 * len(images)
+        if not rec.has_room(approx):
+            return False
+        eid = self.episode_id
+        self.episode_id += 1
+        enc = None if self.cfg.logger.image_encoding == "raw" else self.cfg.logger.image_encoding
+        t = time.time_ns()
+        dt = 1_000_000  # 1 ms per step on the log clock keeps the episode contiguous
+        rec.begin_episode(eid, kind, {"frames": frames, **{k: ep[k] for k in ("seed_split", "index") if k in ep}},
+                          log_time_ns=t)
+        for s, img in enumerate(images):
+            ts = t + (s + 1) * dt
+            rec.image(camera_topic, ts, img, frame_id="camera", encoding=enc)
+            for topic, pts in pose_topics(ep["pose"][s]).items():
+                if len(pts) == 1:
+                    rec.pose(topic, ts, pts[0], (0, 0, 0, 1))
+                else:
+                    rec.poses(topic, ts, pts)
+            if s < len(ep["action"]):
+                q = ep["q"][s]
+                rec.step(ts, eid, s, ep["action"][s], ep["reward"][s], ep["done"][s], q_values=q)
+        rec.end_episode(eid, {"return": ep["ret"], "success": ep["success"], "steps": len(ep["action"])},
+                        log_time_ns=t + (len(images) + 1) * dt)
+        return True
+
+    # -- the end ------------------------------------------------------------------------------
+    def finish(self, final: dict[str, float], settings: dict) -> None:
+        out = {**final, "frames": self.history[-1]["frames"] if self.history else 0,
+               "wall_s": round(self.wall, 1), "task": settings}
+        (self.dir / "metrics.json").write_text(json.dumps(out, indent=2))
+        from uwrl.train.plots import plot_curves
+
+        plot_curves(self.history, self.dir / "curves.png", title=f"{self.cfg.exp_name} (seed {self.cfg.seed})",
+                    settings=settings)
+
+
+def print_table(title: str, rows: dict[str, float], settings: dict | None = None, file=sys.stdout) -> None:
+    """A short aligned table: metric | value, then the task settings behind it."""
+    width = max(len(k) for k in rows) if rows else 10
+    print(f"\n{title}", file=file)
+    print(f"  {'metric'.ljust(width)}  value", file=file)
+    print(f"  {'-' * width}  --------", file=file)
+    for k, v in rows.items():
+        print(f"  {k.ljust(width)}  {v:.4g}" if isinstance(v, float) else f"  {k.ljust(width)}  {v}", file=file)
+    if settings:
+        print("  task: " + ", ".join(f"{k}={v}" for k, v in settings.items()), file=file)
