@@ -2,5 +2,6 @@
 import gymnasium as _gym
 
 _gym.register(id="uwrl/ArmReach-v0", entry_point="uwrl.envs.arm_reach:ArmReachEnv")
+_gym.register(id="uwrl/UnderwaterWaypoint-v0", entry_point="uwrl.envs.underwater_waypoint:UnderwaterWaypointEnv")
 
 __version__ = "0.1.0"

@@ -13,6 +13,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from uwrl.envs.arm_reach import ArmReachSettings
+from uwrl.envs.underwater_waypoint import WaypointSettings
 from uwrl.sim.arm2d import ArmGeometry
 
 
@@ -31,6 +32,11 @@ class Arm2DSimConfig(ArmGeometry):
 @dataclass
 class ArmReachTaskConfig(ArmReachSettings):
     name: str = "arm_reach"
+
+
+@dataclass
+class WaypointTaskConfig(WaypointSettings):
+    name: str = "underwater_waypoint"
 
 
 @dataclass
@@ -133,7 +139,7 @@ class RootConfig:
 
 SCHEMAS = {
     "sim": {"arm2d": Arm2DSimConfig},
-    "task": {"arm_reach": ArmReachTaskConfig},
+    "task": {"arm_reach": ArmReachTaskConfig, "underwater_waypoint": WaypointTaskConfig},
     "perception": {"none": NoPerceptionConfig},
     "algo": {"dqn": DQNConfig},
     "trainer": {"offpolicy": TrainerConfig},

@@ -27,11 +27,11 @@ algo:
   target_update_every: 1000
   eps_start: 1.0
   eps_end: 0.1
-  eps_frames: 50000
+  eps_frames: 40000
   bf16: true
   channels_last: true
 trainer:
-  total_frames: 200000    # ~30 min with one thread (two runs side by side) here
+  total_frames: 140000    # ~30 min with one thread (two runs side by side) here
   num_envs: 8
   frames_per_batch: 32
   eval_every_frames: 20000

@@ -1,2 +1,3 @@
 """Tasks over sim backends, with Gymnasium and TorchRL faces."""
 from uwrl.envs import arm_reach  # noqa: F401
+from uwrl.envs import underwater_waypoint  # noqa: F401

@@ -27,6 +27,7 @@ class ArmReachSettings:
     frame_stack: int = 4
     image_size: int = 84
     min_start_distance: float = 0.5  # m between the start end effectors and the target
+    success_bonus: float = 0.0     # added on success; 0 is the seed's reward (uwrl's extension)
 
     def __post_init__(self) -> None:
         for key in ("dtheta", "success_radius", "max_steps", "frame_stack", "image_size"):
@@ -155,8 +156,10 @@ class ArmReachBatch:
         reward = np.where(d < self.dist - 1e-6, 1.0, np.where(d > self.dist + 1e-6, -1.0, 0.0)).astype(np.float32)
         self.dist = d
         self.steps += 1
-        self.ret += reward
         success = d < self.s.success_radius
+        if self.s.success_bonus:
+            reward = reward + np.float32(self.s.success_bonus) * success
+        self.ret += reward
         terminated = success | (self.ret < -1)
         truncated = ~terminated & (self.steps >= self.s.max_steps)
         stack = np.empty_like(self.stack)
@@ -234,5 +237,6 @@ class ArmReachEnv(gym.Env):
 
 @TASKS.register("arm_reach")
 def make_arm_reach(task_cfg: ArmReachSettings, sim: ArmGeometry, num_envs: int, seed: int, threads: int = 1) -> ArmReachBatch:
-    settings = ArmReachSettings(**{f: getattr(task_cfg, f) for f in ArmReachSettings.__dataclass_fields__})
+    fields = ArmReachSettings.__dataclass_fields__
+    settings = ArmReachSettings(**{f: getattr(task_cfg, f) for f in fields if hasattr(task_cfg, f)})
     return ArmReachBatch(num_envs, settings, sim, seed=seed, render_threads=threads)

@@ -156,7 +156,7 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
         checkpoint(with_buffer=T.save_buffer)
         final = evaluate("test", T.final_eval_episodes)
         final.update({"eval/split": "test", "eval/episodes": T.final_eval_episodes})
-        run.log(frames, {k: v for k, v in final.items() if isinstance(v, float)})
+        run.log(frames, {k.replace("eval/", "test/"): v for k, v in final.items() if isinstance(v, float)}, curve=False)
         run.finish(final, settings)
         print_table(f"{cfg.exp_name}: final greedy evaluation ({T.final_eval_episodes} test episodes, "
                     f"{frames} frames, {run.wall / 60:.1f} min)", final, settings)

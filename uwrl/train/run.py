@@ -66,6 +66,7 @@ class Run:
         self.ckpt_dir.mkdir(parents=True, exist_ok=True)
         self.history: list[dict] = []
         self.episode_id = 0
+        self._log_end = 0
         self.t_start = time.time()
         self.wall_before = 0.0
         (self.dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
@@ -107,12 +108,15 @@ class Run:
     def wall(self) -> float:
         return self.wall_before + time.time() - self.t_start
 
-    def log(self, frames: int, values: dict[str, float]) -> None:
-        row = {"frames": int(frames), "wall_s": round(self.wall, 2), **{k: float(v) for k, v in values.items()}}
-        self.history.append(row)
+    def log(self, frames: int, values: dict[str, float], curve: bool = True) -> None:
+        """Scalars to the MCAP file and, when ``curve``, to the learning curves (the final test
+        evaluation is not a point of the curve: it lives in metrics.json)."""
         if self.recorder is not None:
-            self.recorder.scalars(time.time_ns(), frames, values)
-        (self.dir / "history.json").write_text(json.dumps(self.history))
+            self._log_end = max(time.time_ns(), self._log_end + 1)
+            self.recorder.scalars(self._log_end, frames, values)
+        if curve:
+            self.history.append({"frames": int(frames), "wall_s": round(self.wall, 2), **{k: float(v) for k, v in values.items()}})
+            (self.dir / "history.json").write_text(json.dumps(self.history))
 
     # -- checkpoints --------------------------------------------------------------------------
     def save(self, state: dict, buffer=None) -> Path:
@@ -164,8 +168,9 @@ class Run:
         eid = self.episode_id
         self.episode_id += 1
         enc = None if self.cfg.logger.image_encoding == "raw" else self.cfg.logger.image_encoding
-        t = time.time_ns()
-        dt = 1_000_000  # 1 ms per step on the log clock keeps the episode contiguous
+        dt = 1_000_000  # 1 ms per step on the log clock; episodes never overlap in log time
+        t = max(time.time_ns(), self._log_end + dt)
+        self._log_end = t + (len(images) + 1) * dt
         rec.begin_episode(eid, kind, {"frames": frames, **{k: ep[k] for k in ("seed_split", "index") if k in ep}},
                           log_time_ns=t)
         for s, img in enumerate(images):
@@ -180,7 +185,7 @@ class Run:
                 q = ep["q"][s]
                 rec.step(ts, eid, s, ep["action"][s], ep["reward"][s], ep["done"][s], q_values=q)
         rec.end_episode(eid, {"return": ep["ret"], "success": ep["success"], "steps": len(ep["action"])},
-                        log_time_ns=t + (len(images) + 1) * dt)
+                        log_time_ns=self._log_end)
         return True
 
     # -- the end ------------------------------------------------------------------------------

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/task/underwater_waypoint@_here_
+  - _self_

@@ -1,0 +1,88 @@
+"""Procedural scenes: determinism, depth band, clear start zone, impossible settings, contacts."""
+import math
+
+import pytest
+
+from uwrl.sim.scenes import SceneConfig, generate_scene
+from uwrl.splits import split_seed
+
+SEEDS = [split_seed("test", i) for i in range(4)] + [split_seed("train", 7)]
+
+
+def _dist_to_footprint(o, pt):
+    """Horizontal distance from pt (north, east) to the obstacle's true footprint, from its spec."""
+    n, e = o.position[0], o.position[1]
+    if o.kind == "pillar":
+        return math.hypot(pt[0] - n, pt[1] - e) - o.size[0] / 2
+    if o.kind == "rock":
+        return min(math.hypot(pt[0] - n - dx, pt[1] - e - dy) - r for dx, dy, _, r in o.parts)
+    # rectangle lx x ly turned by yaw from north toward east
+    dn, de = pt[0] - n, pt[1] - e
+    c, s = math.cos(o.yaw), math.sin(o.yaw)
+    x, y = c * dn + s * de, -s * dn + c * de
+    return math.hypot(max(abs(x) - o.size[0] / 2, 0.0), max(abs(y) - o.size[1] / 2, 0.0))
+
+
+def test_same_seed_same_scene_different_seed_different():
+    cfg = SceneConfig()
+    a, b = generate_scene(cfg, 12345), generate_scene(cfg, 12345)
+    assert a.obstacles == b.obstacles and len(a) > 10
+    c = generate_scene(cfg, 12346)
+    assert [o.position for o in c] != [o.position for o in a]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_obstacles_span_the_depth_band_and_keep_the_start_clear(seed):
+    cfg = SceneConfig(z_min=1.0, z_max=6.0, start=(-10.0, 2.0), start_clear_radius=4.0, n_pillars=15)
+    scene = generate_scene(cfg, seed)
+    kinds = {o.kind for o in scene}
+    assert {"pillar", "rock", "box", "wall", "seafloor"} <= kinds
+    for o in scene:
+        if o.kind == "seafloor":
+            assert o.position[2] - o.size[2] / 2 >= 6.0       # the floor is below the band
+            continue
+        if o.kind == "rock":   # the spheres cover the band with no vertical gap
+            tops = sorted(o.parts, key=lambda q: q[2])
+            assert o.position[2] + tops[0][2] - tops[0][3] <= 1.0
+            assert o.position[2] + tops[-1][2] + tops[-1][3] >= 6.0
+            for (x0, y0, z0, r0), (x1, y1, z1, r1) in zip(tops, tops[1:]):
+                assert math.dist((x0, y0, z0), (x1, y1, z1)) < r0 + r1
+        else:
+            assert o.position[2] - o.size[2] / 2 <= 1.0 and o.position[2] + o.size[2] / 2 >= 6.0
+        assert _dist_to_footprint(o, (-10.0, 2.0)) >= 4.0 - 1e-9, (o.kind, o.position)
+
+
+def test_obstacles_do_not_overlap():
+    scene = generate_scene(SceneConfig(min_gap=0.8, n_walls=0, n_boxes=0, n_rocks=0, n_pillars=40), 3)
+    pil = [o for o in scene if o.kind == "pillar"]
+    for i, a in enumerate(pil):
+        for b in pil[i + 1:]:
+            gap = math.dist(a.position[:2], b.position[:2]) - a.size[0] / 2 - b.size[0] / 2
+            assert gap >= 0.8 - 1e-9
+
+
+def test_density_sets_the_count():
+    scene = generate_scene(SceneConfig(length=20, width=20, density=5.0, n_walls=0), 0)
+    assert len([o for o in scene if o.kind in ("pillar", "rock", "box")]) == 20   # 5 per 100 m^2 on 400 m^2
+
+
+@pytest.mark.parametrize("kw, knob", [({"density": 60.0}, "density"), ({"n_pillars": 400}, "n_pillars")])
+def test_impossible_scene_is_a_one_line_error_naming_the_setting(kw, knob):
+    with pytest.raises(ValueError) as e:
+        generate_scene(SceneConfig(length=20, width=20, max_tries=50, **kw), 1)
+    msg = str(e.value)
+    assert "\n" not in msg and knob in msg
+
+
+def test_collisions_report_the_obstacle_touched():
+    from uwrl.sim.underwater import UnderwaterConfig, UnderwaterSim
+
+    cfg = SceneConfig(n_pillars=8, n_rocks=2, n_boxes=2, n_walls=1)
+    with UnderwaterSim(UnderwaterConfig(scene=cfg, seed=split_seed("val", 3))) as sim:
+        assert sim.collisions() == []
+        k = sim.scene.indices("pillar")[3]
+        o = sim.scene[k]
+        half_len = sim.hull_size[0] / 2      # vehicle heading north, pillar dead ahead
+        for gap, expect in ((0.05, []), (-0.005, [k])):
+            sim.set_state([o.position[0] - o.size[0] / 2 - half_len - gap, o.position[1], cfg.band_center, 0, 0, 0])
+            assert sim.collisions() == expect

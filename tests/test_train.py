@@ -1,0 +1,129 @@
+"""End to end: every experiment smoke-runs; runs are reproducible, resumable, recorded, replayable."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import TINY
+from uwrl.cli.common import CONF_DIR, known_options
+from uwrl.recording import RunReader
+
+
+@pytest.mark.parametrize("exp", known_options("exp"))
+def test_every_experiment_smoke_runs(exp, train_tiny):
+    final, run_dir = train_tiny(exp)
+    assert 0.0 <= final["eval/success_rate"] <= 1.0
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert {"eval/success_rate", "eval/mean_return", "eval/mean_max_q"} <= set(metrics)
+    assert metrics["task"]["max_steps"] > 0                      # settings travel with the figure
+    for name in ("config.yaml", "run.mcap", "curves.png", "history.json", "checkpoints/last.pt"):
+        assert (run_dir / name).exists(), name
+
+
+def test_same_seed_same_losses_and_returns(train_tiny):
+    _, a = train_tiny(extra=["seed=3"])
+    _, b = train_tiny(extra=["seed=3"])
+    _, c = train_tiny(extra=["seed=4"])
+    ha, hb, hc = (json.loads((d / "history.json").read_text()) for d in (a, b, c))
+    key = lambda h, k: [r[k] for r in h if k in r]  # noqa: E731
+    assert key(ha, "train/loss") == key(hb, "train/loss") and key(ha, "train/loss")
+    assert key(ha, "eval/mean_return") == key(hb, "eval/mean_return")
+    assert key(ha, "train/loss") != key(hc, "train/loss")
+
+
+def test_resume_continues_frames_curves_and_recording(train_tiny, tmp_path):
+    _, run_dir = train_tiny(extra=["trainer.total_frames=192"])
+    before = json.loads((run_dir / "history.json").read_text())
+    n_before = sum(c for _, c in RunReader(run_dir / "run.mcap").topics().values())
+    final, same = train_tiny(extra=["trainer.total_frames=384", f"resume={run_dir}"], run_dir=tmp_path / "hydra-new")
+    after = json.loads((run_dir / "history.json").read_text())
+    assert after[:len(before)] == before                          # the curve goes on, not restarts
+    frames = [r["frames"] for r in after]
+    assert frames == sorted(frames) and frames[-1] >= 384 and frames[len(before)] > before[-1]["frames"] - 1
+    assert sum(c for _, c in RunReader(run_dir / "run.mcap").topics().values()) > n_before
+    assert not (tmp_path / "hydra-new").exists() or not any((tmp_path / "hydra-new").iterdir())
+
+
+def test_recorded_episodes_read_back_as_arrays(train_tiny):
+    _, run_dir = train_tiny()
+    r = RunReader(run_dir / "run.mcap")
+    meta = r.metadata()
+    assert "yaml" in meta["config"] and meta["versions"]["torch"].startswith("2.")
+    eps = r.episodes()
+    evals = [e for e in eps if e["kind"] == "eval"]
+    assert evals, eps
+    ep = r.episode(evals[0]["episode"])
+    t = len(ep["step"])
+    assert ep["/arm/camera"].shape == (t + 1, 84, 84) and ep["/arm/camera"].dtype == np.uint8
+    assert ep["/arm/left/joints"].shape == (t + 1, 4, 7)
+    assert ep["q_values"].shape == (t, 9)
+    assert np.isclose(ep["reward"].sum(), evals[0]["info"]["return"])
+    scal = r.scalars()
+    assert "eval/success_rate" in scal and "train/loss" in scal
+
+
+def test_replay_rrd_of_a_run_verifies(train_tiny, tmp_path):
+    import shutil
+
+    from uwrl.recording.replay import write_episode_rrd
+
+    _, run_dir = train_tiny()
+    ep = RunReader(run_dir / "run.mcap").episodes()[0]
+    counts = write_episode_rrd(run_dir / "run.mcap", ep["episode"], tmp_path / "replay.rrd")
+    assert counts["/world/arm/camera"] == ep["n_steps"] + 1
+    assert counts["/metrics/reward"] == ep["n_steps"]
+    rerun = shutil.which("rerun") or os.path.join(os.path.dirname(sys.executable), "rerun")
+    if os.path.exists(rerun):
+        assert subprocess.run([rerun, "rrd", "verify", str(tmp_path / "replay.rrd")], capture_output=True).returncode == 0
+
+
+def test_sigterm_checkpoints_closes_mcap_and_exits_in_one_line(tmp_path):
+    over = [o for o in TINY if not o.startswith("trainer.total_frames")] + [
+        "trainer.total_frames=1000000", f"hydra.run.dir={tmp_path}/run"]
+    p = subprocess.Popen([sys.executable, "-m", "uwrl.cli.train", "exp=quickstart", *over], cwd=CONF_DIR.parent,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (tmp_path / "run" / "history.json").exists():
+        time.sleep(0.5)
+    time.sleep(2)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signal.SIGTERM
+    lines = [ln for ln in err.splitlines() if ln.startswith("uwrl:")]
+    assert len(lines) == 1 and "SIGTERM" in lines[0] and "resume=" in lines[0]
+    assert (tmp_path / "run" / "checkpoints" / "last.pt").exists()
+    RunReader(tmp_path / "run" / "run.mcap")                      # complete: opens without a warning
+
+
+def test_sweep_summary_reports_failures(tmp_path):
+    from uwrl.train.sweep import write_summary
+
+    for i, (seed, status) in enumerate([(0, "ok"), (1, "ok"), (2, "failed")]):
+        job = tmp_path / str(i)
+        (job / ".hydra").mkdir(parents=True)
+        (job / ".hydra" / "overrides.yaml").write_text(f"- exp=quickstart\n- seed={seed}\n")
+        (job / "status.json").write_text(json.dumps({"status": status, "error": "boom"}))
+        if status == "ok":
+            (job / "metrics.json").write_text(json.dumps({"eval/success_rate": 0.5 + 0.1 * seed}))
+    s = write_summary(tmp_path)
+    row = s["configs"]["exp=quickstart"]
+    assert row["n"] == 2 and np.isclose(row["eval/success_rate"]["mean"], 0.55)
+    assert np.isclose(row["eval/success_rate"]["std"], 0.05)
+    assert s["failed"][0]["job"] == "2" and "boom" in (tmp_path / "summary.md").read_text()
+    assert (tmp_path / "summary.png").exists()
+
+
+@pytest.mark.slow
+def test_real_sweep_runs_jobs_in_parallel_and_survives_a_failing_job(tmp_path):
+    over = [o for o in TINY if not o.startswith("threads")]
+    r = subprocess.run([sys.executable, "-m", "uwrl.cli.train", "--multirun", "exp=quickstart", "seed=0,1",
+                        "algo.lr=1e-4,-1", *over, f"hydra.sweep.dir={tmp_path}/sweep"],
+                       cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((tmp_path / "sweep" / "summary.json").read_text())
+    assert len(s["failed"]) == 2 and sum(c["n"] for c in s["configs"].values()) == 2

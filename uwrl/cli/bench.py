@@ -1,0 +1,171 @@
+"""``make bench``: the performance suite. Prints a table and writes ``outputs/bench/bench.json``.
+
+Rows (DESIGN.md §6): batched arm env frames/s for 1/16/256/1024 arms against the same env
+stepped one by one through Gymnasium; DQN training frames/s, uwrl against Stable-Baselines3
+on ``uwrl/ArmReach-v0`` with the same network, batch, buffer, target update and gradient steps
+per environment frame, in one run. Every row names its settings and the machine."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+os.environ.setdefault("RL_WARNINGS", "False")
+warnings.filterwarnings("ignore")
+
+import numpy as np  # noqa: E402
+
+
+def machine() -> dict:
+    import torch
+
+    cpu = platform.processor() or "unknown"
+    try:
+        cpu = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "torch": torch.__version__, "python": platform.python_version()}
+
+
+def _rate(step, frames_per_call: int, min_s: float) -> float:
+    step()   # warm-up
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < min_s or n < 5:
+        step()
+        n += 1
+    return n * frames_per_call / (time.perf_counter() - t0)
+
+
+def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
+    import gymnasium as gym
+
+    import uwrl  # noqa: F401
+    from uwrl.envs.arm_reach import ArmReachBatch, ArmReachSettings
+
+    threads = os.cpu_count() or 1
+    single = gym.make("uwrl/ArmReach-v0", variant="A")
+    single.reset(seed=0)
+    rng = np.random.default_rng(0)
+
+    def gym_step():
+        _, _, term, trunc, _ = single.step(int(rng.integers(9)))
+        if term or trunc:
+            single.reset()
+
+    one_by_one = _rate(gym_step, 1, min_s)
+    rows = [{"bench": "arm env, Gymnasium one by one", "arms": 1, "frames_per_s": one_by_one,
+             "settings": "uwrl/ArmReach-v0 variant A, 84x84x4 uint8, random actions"}]
+    for n in sizes:
+        core = ArmReachBatch(n, ArmReachSettings(), seed=0, render_threads=threads)
+        core.reset()
+
+        def step(core=core, n=n):
+            _, _, term, trunc, _ = core.step(rng.integers(0, 9, n))
+            done = term | trunc
+            if done.any():
+                core.reset(done)
+
+        fps = _rate(step, n, min_s)
+        rows.append({"bench": "arm env, batched", "arms": n, "frames_per_s": fps, "ratio_to_one_by_one": fps / one_by_one,
+                     "settings": f"variant A, 84x84x4 uint8, render threads {threads}, resets included"})
+    return rows
+
+
+# The shared DQN settings of the training comparison (SB3 names in comments).
+TRAIN = dict(frames=6000, learning_starts=1000, batch_size=32, buffer_size=10_000, lr=1e-4,
+             updates_per_frame=0.25,          # train_freq=4, gradient_steps=1
+             target_update_every=1000,        # gradient steps; SB3 target_update_interval=4000 env steps
+             gamma=0.99, max_grad_norm=10.0)
+
+
+def bench_sb3() -> dict:
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import uwrl  # noqa: F401
+
+    torch.set_num_threads(os.cpu_count() or 1)
+    p = TRAIN
+    env = gym.make("uwrl/ArmReach-v0", variant="A")
+
+    class Clock(BaseCallback):
+        t_learn = None
+
+        def _on_step(self):
+            if self.num_timesteps == p["learning_starts"]:
+                self.t_learn = time.perf_counter()
+            return True
+
+    clock = Clock()
+    model = DQN("CnnPolicy", env, learning_rate=p["lr"], buffer_size=p["buffer_size"],
+                learning_starts=p["learning_starts"], batch_size=p["batch_size"], gamma=p["gamma"],
+                train_freq=4, gradient_steps=1, target_update_interval=int(p["target_update_every"] / p["updates_per_frame"]),
+                max_grad_norm=p["max_grad_norm"], exploration_fraction=0.5, seed=0, verbose=0, device="cpu")
+    model.learn(p["frames"], callback=clock)
+    fps = (p["frames"] - p["learning_starts"]) / (time.perf_counter() - clock.t_learn)
+    return {"bench": "DQN training, Stable-Baselines3 2.9 (CnnPolicy)", "frames_per_s": fps,
+            "settings": "1 env, fp32, Nature CNN + 512 FC, batch 32, buffer 10k, train_freq 4, target every 4000 steps"}
+
+
+def bench_uwrl(num_envs: int, fast: bool) -> dict:
+    from hydra import compose, initialize_config_dir
+
+    import uwrl.config  # noqa: F401
+    from uwrl.cli.common import CONF_DIR
+    from uwrl.cli.train import run_experiment
+
+    p = TRAIN
+    over = ["exp=quickstart", f"trainer.total_frames={p['frames']}", f"trainer.num_envs={num_envs}",
+            f"trainer.frames_per_batch={max(32, num_envs)}", f"algo.learning_starts={p['learning_starts']}",
+            f"algo.batch_size={p['batch_size']}", f"algo.buffer_size={p['buffer_size']}", f"algo.lr={p['lr']}",
+            f"algo.updates_per_frame={p['updates_per_frame']}", f"algo.target_update_every={p['target_update_every']}",
+            "algo.target_update=hard", "algo.double=false", "algo.dueling=false", "algo.loss=smooth_l1",
+            f"algo.bf16={fast}", f"algo.channels_last={fast}", "trainer.eval_every_frames=1000000",
+            "trainer.final_eval_episodes=1", "trainer.checkpoint_every_frames=1000000", "trainer.save_buffer=false",
+            "logger.record=false", "logger.progress=false", "threads=0"]
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=over)
+    with tempfile.TemporaryDirectory() as d:
+        run_experiment(cfg, Path(d), multirun=False)
+        hist = json.loads((Path(d) / "history.json").read_text())
+    rows = [r for r in hist if "train/fps" in r and r["frames"] > p["learning_starts"] + 200]
+    fps = float(np.mean([r["train/fps"] for r in rows]))
+    return {"bench": f"DQN training, uwrl ({num_envs} env{'s' if num_envs > 1 else ''}, "
+                     f"{'bf16 + channels-last' if fast else 'fp32'})", "frames_per_s": fps,
+            "settings": f"TorchRL Collector + DQNLoss, same network/batch/buffer/target/updates per frame; {num_envs} envs"}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="make bench", description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("outputs/bench/bench.json"))
+    ap.add_argument("--skip-train", action="store_true", help="env rows only")
+    a = ap.parse_args(argv)
+    rows = bench_env()
+    if not a.skip_train:
+        sb3 = bench_sb3()
+        rows.append(sb3)
+        for n, fast in ((1, False), (8, False), (8, True)):
+            r = bench_uwrl(n, fast)
+            r["ratio_to_sb3"] = r["frames_per_s"] / sb3["frames_per_s"]
+            rows.append(r)
+    info = machine()
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps({"machine": info, "train_settings": TRAIN, "rows": rows}, indent=2))
+    print(f"\nuwrl bench on {info['cpu']} ({info['cores']} cores), torch {info['torch']}")
+    print(f"  {'bench':<52} {'arms':>5} {'frames/s':>10} {'ratio':>7}")
+    for r in rows:
+        ratio = r.get("ratio_to_one_by_one", r.get("ratio_to_sb3"))
+        print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {r['frames_per_s']:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}")
+    print(f"written: {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

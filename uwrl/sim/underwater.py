@@ -1,0 +1,342 @@
+"""PyBullet underwater-vehicle backend (``sim=underwater``, DESIGN.md §3.1).
+
+PyBullet holds the rigid bodies (vehicle hull, scene obstacles), resolves contacts and renders
+the camera; the water is :class:`~uwrl.sim.hydrodynamics.FossenModel`. Every physics step the
+vehicle's state is read back from PyBullet and converted to NED/FRD (:mod:`uwrl.sim.frames`),
+``FossenModel.accel`` gives the Fossen acceleration nu_dot (full mass matrix with added mass,
+Coriolis, damping, weight and buoyancy, current, thrusters), and the force and torque that give
+PyBullet's plain rigid body (mass m, inertia I) exactly that acceleration are applied before
+``stepSimulation`` -- ``FossenModel.body_wrench`` written for PyBullet's integrator:
+F = m a_CG, T = I alpha + omega x I omega with PyBullet's own omega. PyBullet's gravity and
+damping are off, so the only other forces are the contacts'.
+
+* Integration: PyBullet steps symplectic Euler (v += a dt, then x += v dt). Its stored velocity
+  is read as the leapfrog half-step velocity (``set_state`` offsets it by half a step), which
+  makes the coupling second order: it follows the RK4 FossenModel to ~0.2 mm over 5 s of an
+  aggressive manoeuvre at 240 Hz (first-order bookkeeping: ~8 mm).
+* The PyBullet base frame is the vehicle's centre of gravity (PyBullet reports the inertial
+  frame), axes FLU; the hull box is centred on CO. ``eta``/``nu`` are reported about CO.
+* Thrusters follow the model's first-order response (exact exponential per physics step).
+* The hull has no visual shape: the on-board camera never sees its own vehicle.
+* ``physics_hz / control_hz`` is a checked integer (``hydrodynamics.check_rates``).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from uwrl.registry import SIMS
+
+from .camera import Camera, CameraConfig
+from .current import CurrentModel
+from .frames import (
+    euler_to_quat, pybullet_to_ned, quat_ned_to_pybullet, quat_pybullet_to_ned, quat_to_euler, quat_to_rotmat,
+)
+from .hydrodynamics import FossenModel, check_rates
+from .optics import OpticsConfig, load_water, to_uint8, underwater
+from .scenes import Scene, SceneConfig, build_in_pybullet, generate_scene
+from .vehicles import load_vehicle
+
+__all__ = ["UnderwaterConfig", "UnderwaterSim", "make_underwater"]
+
+_S = np.array([1.0, -1.0, -1.0])   # NED <-> PyBullet world, FRD <-> FLU
+
+
+def _x(a, b) -> np.ndarray:
+    """Cross product of two 3-vectors (the batched frames.cross costs ~5x more at this size)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+@dataclass
+class UnderwaterConfig:
+    vehicle: str = "bluerov2_heavy"                      # asset name or YAML path
+    vehicle_overrides: dict = field(default_factory=dict)  # e.g. {"rho": 1025.0}
+    physics_hz: float = 240.0
+    control_hz: float = 20.0
+    hull_size: Optional[tuple[float, float, float]] = None  # m (length, width, height) collision box;
+                                                             # None = the vehicle file's `dimensions`
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    water: Any = "coastal_1C"                            # preset name (conf/water/) or a mapping
+    optics: OpticsConfig = field(default_factory=OpticsConfig)
+    current_mean: tuple[float, float, float] = (0.0, 0.0, 0.0)   # m/s, world NED
+    current_std: float = 0.0                             # m/s, Gauss-Markov part
+    current_tau: float = 10.0                            # s
+    contact_tolerance: float = 0.005                     # m, a contact closer than this is a collision
+    seed: int = 0                                        # scene seed of the first reset (use uwrl.splits)
+
+    def __post_init__(self) -> None:
+        check_rates(self.physics_hz, self.control_hz)
+        self.scene = SceneConfig.from_mapping(self.scene)
+        self.camera = CameraConfig.from_mapping(self.camera)
+        self.optics = OpticsConfig.from_mapping(self.optics)
+        if self.hull_size is not None:
+            self.hull_size = tuple(float(v) for v in self.hull_size)
+            if len(self.hull_size) != 3 or min(self.hull_size) <= 0:
+                raise ValueError(f"underwater: hull_size must be 3 positive lengths in m (got {self.hull_size})")
+        if self.contact_tolerance < 0:
+            raise ValueError("underwater: contact_tolerance must be >= 0 m")
+
+    @classmethod
+    def from_mapping(cls, m: Any) -> "UnderwaterConfig":
+        """From a dict, an OmegaConf node or any dataclass with these fields (``name`` is ignored)."""
+        if isinstance(m, cls):
+            return m
+        if m is None:
+            return cls()
+        if dataclasses.is_dataclass(m):
+            m = {f.name: getattr(m, f.name) for f in fields(m)}
+        else:
+            try:
+                from omegaconf import DictConfig, OmegaConf
+
+                if isinstance(m, DictConfig):
+                    m = OmegaConf.to_container(m, resolve=True)
+            except ImportError:  # pragma: no cover
+                pass
+        m = {k: v for k, v in dict(m).items() if k != "name"}
+        for k in ("scene", "camera", "optics"):   # nested dataclasses of another schema -> mappings
+            if dataclasses.is_dataclass(m.get(k)) and not isinstance(m[k], (SceneConfig, CameraConfig, OpticsConfig)):
+                m[k] = {f.name: getattr(m[k], f.name) for f in fields(m[k])}
+        known = {f.name for f in fields(cls)}
+        extra = sorted(set(m) - known)
+        if extra:
+            raise ValueError(f"sim underwater: unknown key(s) {', '.join(extra)} (fix: use {', '.join(sorted(known))})")
+        return cls(**m)
+
+
+class UnderwaterSim:
+    """One vehicle with contacts and a camera in a seeded obstacle field.
+
+    ``reset(seed)`` builds scene ``seed`` and places the vehicle; ``step(cmd)`` advances one
+    control period; ``collisions()`` lists obstacle indices in contact; ``render()`` returns the
+    camera outputs and the underwater image. State: ``eta`` (6,) NED + ZYX Euler about CO,
+    ``nu`` (6,) body FRD, ``position`` (3,), ``quat`` (4,) FRD->NED (x, y, z, w), ``time`` (s).
+    """
+
+    def __init__(self, cfg: UnderwaterConfig | Mapping | None = None):
+        import pybullet as p
+
+        self._p = p
+        self.cfg = cfg = UnderwaterConfig.from_mapping(cfg)
+        self.params = load_vehicle(cfg.vehicle, cfg.vehicle_overrides or None)
+        I = self.params.inertia
+        if np.any(np.abs(I - np.diag(np.diag(I))) > 1e-12):
+            raise ValueError(f"underwater: vehicle '{self.params.name}' has products of inertia; the PyBullet hull "
+                             "needs principal-axis inertia (fix: give 3 diagonal values about the CG)")
+        self.model = FossenModel(self.params, n=1, physics_hz=cfg.physics_hz, control_hz=cfg.control_hz)
+        self.substeps = self.model.substeps
+        self.dt = self.model.dt
+        self.control_dt = self.model.control_dt
+        self.thrusters = self.model.thrusters
+        self.current = CurrentModel(1, cfg.current_mean, cfg.current_std, cfg.current_tau, rng=cfg.seed)
+        self.camera = Camera(cfg.camera)
+        self.water = load_water(cfg.water)
+        dims = self.params.extra.get("dimensions", {}) if isinstance(self.params.extra, Mapping) else {}
+        self.hull_size = cfg.hull_size or (float(dims.get("length", 0.5)), float(dims.get("width", 0.5)),
+                                           float(dims.get("height", 0.3)))
+        self.client = p.connect(p.DIRECT)
+        self._rg = np.array(self.params.r_g, np.float64)
+        self._thrust = np.zeros(self.thrusters.n)
+        self._a_full = self.thrusters.decay(self.dt)
+        self._I_diag = np.diag(self.params.inertia).copy()
+        self._acc_w = np.zeros(6)     # last world acceleration (CG lin, ang): staggered-velocity bookkeeping
+        self._tau_ext = None
+        self._optics_rng = np.random.default_rng(cfg.seed)
+        self.scene: Scene | None = None
+        self.body_to_obstacle: dict[int, int] = {}
+        self.vehicle_id = -1
+        self.time = 0.0
+        self.reset(seed=cfg.seed)
+
+    # ------------------------------------------------------------------ world
+    def _build(self, scene: Scene) -> None:
+        p, c = self._p, self.client
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0.0, 0.0, 0.0, physicsClientId=c)
+        p.setTimeStep(self.dt, physicsClientId=c)
+        p.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=c)
+        self.body_to_obstacle = build_in_pybullet(scene, c)
+        half = [0.5 * s for s in self.hull_size]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, collisionFramePosition=(-self._rg * _S).tolist(),
+                                     physicsClientId=c)
+        self.vehicle_id = p.createMultiBody(self.params.mass, col, -1, [0.0, 0.0, 0.0], physicsClientId=c)
+        p.changeDynamics(self.vehicle_id, -1, linearDamping=0.0, angularDamping=0.0,
+                         localInertiaDiagonal=np.diag(self.params.inertia).tolist(),   # FRD diag == FLU diag
+                         activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING, restitution=0.0,
+                         physicsClientId=c)
+        self.scene = scene
+
+    def reset(self, seed: int | None = None, eta=None, nu=None, scene: Scene | None = None) -> None:
+        """New scene (``scene``, or ``generate_scene(cfg.scene, seed)``; neither = keep the current one),
+        then the vehicle at ``eta`` (default: the scene's start, mid depth band, heading north) at rest
+        or with body velocities ``nu``; thrust, current and clock reset."""
+        if scene is None and seed is not None:
+            scene = generate_scene(self.cfg.scene, seed)
+        if scene is not None:
+            self._build(scene)
+            self._optics_rng = np.random.default_rng(scene.seed)
+        if eta is None:
+            sc = self.scene.config
+            eta = [sc.start[0], sc.start[1], sc.band_center, 0.0, 0.0, 0.0]
+        self._thrust[:] = 0.0
+        self.current.reset()
+        self.time = 0.0
+        self.set_state(eta, nu)
+
+    def set_state(self, eta, nu=None) -> None:
+        """Teleport the vehicle: eta (6,) NED + ZYX Euler of CO, nu (6,) body FRD (default zero)."""
+        p = self._p
+        eta = np.asarray(eta, np.float64).reshape(6)
+        nu = np.zeros(6) if nu is None else np.asarray(nu, np.float64).reshape(6)
+        q = euler_to_quat(eta[3:6])
+        R = quat_to_rotmat(q)
+        self._acc_w = self._world_accel(R, nu, self._fossen_accel(eta, nu, self._thrust))
+        w_w = R @ nu[3:]
+        v_cg = R @ (nu[:3] + _x(nu[3:], self._rg))
+        h = 0.5 * self.dt   # PyBullet keeps the velocity half a step behind the pose (see step)
+        p.resetBasePositionAndOrientation(self.vehicle_id, ((eta[:3] + R @ self._rg) * _S).tolist(),
+                                          quat_ned_to_pybullet(q).tolist(), physicsClientId=self.client)
+        p.resetBaseVelocity(self.vehicle_id, ((v_cg - h * self._acc_w[:3]) * _S).tolist(),
+                            ((w_w - h * self._acc_w[3:]) * _S).tolist(), physicsClientId=self.client)
+
+    def _fossen_accel(self, eta, nu, thrust) -> np.ndarray:
+        """Fossen nu_dot (6,) body FRD about CO for this state and thrust (+ tau_ext)."""
+        tau = thrust @ self.thrusters.B.T
+        if self._tau_ext is not None:
+            tau = tau + self._tau_ext
+        return self.model.accel(eta[None], nu[None], tau[None], self.current.velocity)[0]
+
+    def _world_accel(self, R, nu, a) -> np.ndarray:
+        """(CG linear, angular) acceleration (6,) in the NED world from body nu, nu_dot about CO."""
+        w = nu[3:]
+        v_cg = nu[:3] + _x(w, self._rg)
+        lin = R @ (a[:3] + _x(a[3:], self._rg) + _x(w, v_cg))
+        return np.concatenate([lin, R @ a[3:]])
+
+    def _read(self):
+        """(p_co NED, quat FRD->NED, R, nu at the pose's time, world omega as PyBullet stores it).
+
+        PyBullet's integrator is symplectic Euler (v += a dt, then x += v dt). Read as leapfrog,
+        its stored velocity is the one half a step before the pose, so the present velocity is
+        the stored one plus half a step of the last acceleration: that makes the coupling second
+        order in dt (first order otherwise), at no extra model evaluation.
+        """
+        p, c, b = self._p, self.client, self.vehicle_id
+        pos, q_pb = p.getBasePositionAndOrientation(b, physicsClientId=c)
+        lin, ang = p.getBaseVelocity(b, physicsClientId=c)
+        q = quat_pybullet_to_ned(np.asarray(q_pb))
+        R = quat_to_rotmat(q)
+        p_co = pybullet_to_ned(np.asarray(pos)) - R @ self._rg
+        h = 0.5 * self.dt
+        w_s = np.asarray(ang) * _S
+        w_b = R.T @ (w_s + h * self._acc_w[3:])
+        v_b = R.T @ (np.asarray(lin) * _S + h * self._acc_w[:3]) - _x(w_b, self._rg)
+        return p_co, q, R, np.concatenate([v_b, w_b]), w_s
+
+    @property
+    def eta(self) -> np.ndarray:
+        p_co, q = self._read()[:2]
+        return np.concatenate([p_co, quat_to_euler(q)])
+
+    @property
+    def nu(self) -> np.ndarray:
+        return self._read()[3]
+
+    @property
+    def position(self) -> np.ndarray:
+        return self._read()[0]
+
+    @property
+    def quat(self) -> np.ndarray:
+        return self._read()[1]
+
+    @property
+    def thrust(self) -> np.ndarray:
+        return self._thrust.copy()
+
+    @property
+    def current_velocity(self) -> np.ndarray:
+        return self.current.velocity[0].copy()
+
+    # --------------------------------------------------------------- dynamics
+    def step(self, thruster_cmd, tau_ext=None) -> None:
+        """Advance one control period with thruster commands (n_thr,) in [-1, 1] held.
+
+        tau_ext: optional extra body wrench (6,) FRD about CO (N, N m), held over the period.
+        """
+        p, c, b = self._p, self.client, self.vehicle_id
+        cmd = np.asarray(thruster_cmd, np.float64).reshape(-1)
+        if cmd.shape != (self.thrusters.n,):
+            raise ValueError(f"thruster_cmd has {cmd.size} values, vehicle '{self.params.name}' has "
+                             f"{self.thrusters.n} thrusters (fix: one command per thruster)")
+        f_cmd = self.thrusters.thrust_curve(cmd)
+        self._tau_ext = None if tau_ext is None else np.asarray(tau_ext, np.float64).reshape(6)
+        m, rg, I_b = self.params.mass, self._rg, self._I_diag
+        for _ in range(self.substeps):
+            p_co, q, R, nu, w_s = self._read()
+            eta = np.concatenate([p_co, quat_to_euler(q)])
+            a = self._fossen_accel(eta, nu, self._thrust)      # Fossen nu_dot at t_k
+            acc = self._world_accel(R, nu, a)
+            I_w = (R * I_b) @ R.T
+            # PyBullet: v += dt F/m; omega += dt I^-1 (T - omega x I omega) with its stored omega
+            torque = I_w @ acc[3:] + _x(w_s, I_w @ w_s)
+            pos_cg = (p_co + R @ rg) * _S
+            p.applyExternalForce(b, -1, (m * acc[:3] * _S).tolist(), pos_cg.tolist(), p.WORLD_FRAME, physicsClientId=c)
+            p.applyExternalTorque(b, -1, (torque * _S).tolist(), p.WORLD_FRAME, physicsClientId=c)
+            p.stepSimulation(physicsClientId=c)
+            self._acc_w = acc
+            self._thrust = f_cmd + (self._thrust - f_cmd) * self._a_full
+            self.current.step(self.dt)
+            self.time += self.dt
+        self._tau_ext = None
+
+    def collisions(self) -> list[int]:
+        """Sorted obstacle indices (into ``scene.obstacles``) the hull touches now."""
+        p, c = self._p, self.client
+        p.performCollisionDetection(physicsClientId=c)
+        hits = {self.body_to_obstacle[pt[2]] for pt in p.getContactPoints(bodyA=self.vehicle_id, physicsClientId=c)
+                if pt[8] <= self.cfg.contact_tolerance and pt[2] in self.body_to_obstacle}
+        return sorted(hits)
+
+    # ---------------------------------------------------------------- camera
+    def render(self) -> dict[str, np.ndarray]:
+        """Camera outputs (rgb = clean render, segmentation, depth, range, hit, K, camera pose) plus
+        ``underwater`` (H, W, 3) uint8, ``transmission`` (H, W) float32 of the reference channel and
+        ``transmission_rgb`` (H, W, 3) float32. Pixels that hit nothing are at infinity (t = 0)."""
+        p_co, q = self._read()[:2]
+        out = self.camera.render(self.client, p_co, q)
+        uw = underwater(out["rgb"], out["range"], self.water, self.cfg.optics, self._optics_rng, hit=out["hit"])
+        out["underwater"] = to_uint8(uw["image"])
+        out["transmission"] = uw["transmission"]
+        out["transmission_rgb"] = uw["transmission_rgb"]
+        return out
+
+    # -------------------------------------------------------------- lifetime
+    def close(self) -> None:
+        if getattr(self, "client", -1) >= 0:
+            try:
+                self._p.disconnect(physicsClientId=self.client)
+            except Exception:  # already gone
+                pass
+            self.client = -1
+
+    def __enter__(self) -> "UnderwaterSim":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
+
+
+@SIMS.register("underwater")
+def make_underwater(sim_cfg) -> UnderwaterSim:
+    """The backend object: an :class:`UnderwaterSim` built from the ``sim`` config node."""
+    return UnderwaterSim(UnderwaterConfig.from_mapping(sim_cfg))
