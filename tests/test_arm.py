@@ -117,3 +117,30 @@ def test_torchrl_env_passes_check_env_specs():
     check_env_specs(env)
     td = env.rollout(40, break_when_any_done=False)
     assert td["pixels"].shape == (6, 40, 4, 84, 84)
+
+
+def test_sign_reward_can_be_farmed_by_a_cycle_and_potential_reward_cannot():
+    """The seed's reward pays +1 per closer step: many small approaches then one big retreat
+    return to the start with a positive sum. The potential reward sums to zero on any cycle."""
+    cycle = [2] + [8] * 4 + [0] + [6] * 4    # a loop in joint space (j0 +, j2 + x4, j0 -, j2 - x4)
+    sums = {}
+    for mode in ("sign", "potential"):
+        env = ArmReachBatch(64, ArmReachSettings(reward=mode, max_steps=1000, min_start_distance=0.5), seed=9)
+        env.reset()
+        q0, total, alive = env.q.copy(), np.zeros(64), np.ones(64, bool)
+        for a in cycle:
+            _, r, term, trunc, _ = env.step(np.full(64, a))
+            total += r * alive
+            alive &= ~(term | trunc)
+        back = alive & np.all(np.abs(env.q - q0) < 1e-5, axis=1)   # not stopped by a joint limit
+        assert back.sum() > 10
+        sums[mode] = total[back]
+    assert np.abs(sums["potential"]).max() < 1e-3
+    assert (sums["sign"] != 0).any()
+
+
+def test_success_bonus_is_paid_once_on_success():
+    env = ArmReachBatch(1, ArmReachSettings(reward="potential", success_bonus=10.0, success_radius=5.0), seed=0)
+    env.reset()
+    _, r, term, _, info = env.step(np.array([4]))          # a no-op; every pose is within 5 m
+    assert info["success"][0] and term[0] and np.isclose(r[0], 10.0, atol=1e-3)

@@ -127,3 +127,22 @@ def test_real_sweep_runs_jobs_in_parallel_and_survives_a_failing_job(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     s = json.loads((tmp_path / "sweep" / "summary.json").read_text())
     assert len(s["failed"]) == 2 and sum(c["n"] for c in s["configs"].values()) == 2
+
+
+def test_make_eval_writes_metrics_table_and_replayable_recording(train_tiny):
+    from uwrl.cli.evaluate import evaluate_run
+
+    _, run_dir = train_tiny()
+    m = evaluate_run(run_dir, episodes=5)
+    out = json.loads((run_dir / "eval" / "metrics.json").read_text())
+    assert out["eval/episodes"] == 5 and out["eval/split"] == "test" and 0 <= m["eval/success_rate"] <= 1
+    assert "| eval/success_rate |" in (run_dir / "eval" / "table.md").read_text()
+    assert len(RunReader(run_dir / "eval" / "run.mcap").episodes()) == 5
+
+
+def test_resume_from_a_directory_without_checkpoint_fails_in_one_line(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "uwrl.cli.train", "exp=quickstart", *TINY, f"resume={tmp_path}",
+                        f"hydra.run.dir={tmp_path}/new"], cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "no checkpoint" in lines[0] and "fix" in lines[0]

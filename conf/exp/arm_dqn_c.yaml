@@ -14,6 +14,8 @@ task:                      # the task settings behind every figure of this exper
   noise_std: 20.0            # grey levels
   target_speed: 0.01         # m per step
   max_steps: 100
+  reward: sign             # the seed's: +1 closer, -1 farther, 0 otherwise
+  success_bonus: 0.0
 algo:
   network: nature_cnn
   double: true

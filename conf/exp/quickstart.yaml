@@ -1,6 +1,7 @@
 # @package _global_
 # The default experiment of `make train`: agent A of seed 002 on a small budget that visibly
-# learns within five minutes on a laptop CPU (success rate rises from ~0).
+# learns within five minutes on a laptop CPU (success rate rises from ~0), with uwrl's
+# potential reward (see arm_dqn_a_potential).
 defaults:
   - override /sim: arm2d
   - override /task: arm_reach
@@ -14,6 +15,9 @@ task:
   noise_std: 0.0
   target_speed: 0.0
   max_steps: 100
+  reward: potential        # uwrl's fix of the seed's farmable sign reward
+  reward_scale: 0.1
+  success_bonus: 10.0
 algo:
   learning_starts: 2000
   eps_frames: 20000

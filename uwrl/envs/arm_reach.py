@@ -27,12 +27,19 @@ class ArmReachSettings:
     frame_stack: int = 4
     image_size: int = 84
     min_start_distance: float = 0.5  # m between the start end effectors and the target
-    success_bonus: float = 0.0     # added on success; 0 is the seed's reward (uwrl's extension)
+    # uwrl's extension (defaults = the seed): the seed's sign-of-progress reward can be farmed by
+    # cycles (approach in many small steps, retreat in one big one); "potential" pays the
+    # progress itself, (d_prev - d) / reward_scale, whose sum over any cycle is zero.
+    reward: str = "sign"           # sign | potential
+    reward_scale: float = 0.1      # m of progress worth 1 (potential)
+    success_bonus: float = 0.0     # added on success
 
     def __post_init__(self) -> None:
         for key in ("dtheta", "success_radius", "max_steps", "frame_stack", "image_size"):
             if getattr(self, key) <= 0:
                 raise ValueError(f"arm_reach: {key} must be > 0 (got {getattr(self, key)})")
+        if self.reward not in ("sign", "potential"):
+            raise ValueError(f"arm_reach: reward must be sign or potential (got {self.reward})")
         if self.noise_std < 0 or self.target_speed < 0:
             raise ValueError("arm_reach: noise_std and target_speed must be >= 0")
 
@@ -108,26 +115,35 @@ class ArmReachBatch:
         return np.linalg.norm(ee - self.target[idx, None], axis=-1).min(-1)
 
     def _frames(self, idx=slice(None)) -> np.ndarray:
-        y = self.renderer.render_luma(forward_kinematics(self.q[idx], self.g), self.target[idx], self.render_threads)
-        if self.s.noise_std > 0:
-            y += self._noise(y.shape)
-        np.clip(y + 0.5, 0, 255, out=y)
-        return y.astype(np.uint8)
+        """uint8 frames of the episodes ``idx``; noise and quantisation run in the render threads
+        (their random draws are made here first, so results do not depend on thread timing)."""
+        q, target = self.q[idx], self.target[idx]
+        noise = self._noise_windows(q.shape[0]) if self.s.noise_std > 0 else None
 
-    def _noise(self, shape) -> np.ndarray:
+        def finish(y, rows):
+            if noise is not None:
+                y += self._noise(noise, rows)
+            np.clip(y + 0.5, 0, 255, out=y)
+            return y.astype(np.uint8)
+
+        return self.renderer.render_luma(forward_kinematics(q, self.g), target, self.render_threads, finish=finish)
+
+    def _noise_windows(self, n: int):
         """Gaussian sensor noise. Drawing 7 M normals a step would cost more than rendering, so
         each frame takes a random window of a large pre-drawn noise field, flipped at random."""
-        n, h, w = shape
+        h = w = self.s.image_size
         if getattr(self, "_noise_field", None) is None:
             field_rng = np.random.default_rng(self.rng.integers(1 << 32))
             self._noise_field = field_rng.standard_normal((64, 2 * h, 2 * w), dtype=np.float32) * np.float32(self.s.noise_std)
         f = self._noise_field
-        k = self.rng.integers(0, f.shape[0], n)
-        r0 = self.rng.integers(0, h, n)
-        c0 = self.rng.integers(0, w, n)
-        flat = (k * f.shape[1] * f.shape[2] + r0 * f.shape[2] + c0)[:, None, None]
-        out = f.reshape(-1).take(flat + np.arange(h)[None, :, None] * f.shape[2] + np.arange(w)[None, None, :])
-        flip = self.rng.random(n) < 0.5
+        k, r0, c0 = self.rng.integers(0, f.shape[0], n), self.rng.integers(0, h, n), self.rng.integers(0, w, n)
+        return (k * f.shape[1] * f.shape[2] + r0 * f.shape[2] + c0), self.rng.random(n) < 0.5
+
+    def _noise(self, windows, rows: slice) -> np.ndarray:
+        start, flip = windows[0][rows], windows[1][rows]
+        f = self._noise_field
+        h = w = self.s.image_size
+        out = f.reshape(-1).take(start[:, None, None] + np.arange(h)[None, :, None] * f.shape[2] + np.arange(w)[None, None, :])
         out[flip] = out[flip, :, ::-1]
         return out
 
@@ -153,7 +169,10 @@ class ArmReachBatch:
         if self.s.target_speed > 0:
             self._move_target()
         d = self._distance()
-        reward = np.where(d < self.dist - 1e-6, 1.0, np.where(d > self.dist + 1e-6, -1.0, 0.0)).astype(np.float32)
+        if self.s.reward == "sign":
+            reward = np.where(d < self.dist - 1e-6, 1.0, np.where(d > self.dist + 1e-6, -1.0, 0.0)).astype(np.float32)
+        else:
+            reward = ((self.dist - d) / np.float32(self.s.reward_scale)).astype(np.float32)
         self.dist = d
         self.steps += 1
         success = d < self.s.success_radius

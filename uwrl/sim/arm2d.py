@@ -114,23 +114,30 @@ class ArmRenderer:
         ys = (g.extent_y[1] - (rows + 0.5) * self.sy).astype(np.float32)
         return rows, cols, xs, ys
 
-    def render_luma(self, joints: np.ndarray, target: np.ndarray, threads: int = 1, chunk: int = 128) -> np.ndarray:
+    def render_luma(self, joints: np.ndarray, target: np.ndarray, threads: int = 1, chunk: int = 128,
+                    finish=None) -> np.ndarray:
         """Fast path: (N, H, W) float32 luma in [0, 255] from joints (N,2,4,2) and targets (N,2).
 
         Each shape is evaluated only in a small window around it; the right arm reuses the left
         arm's coverage mirrored (the pixel grid is symmetric about x = 0). The batch is done in
-        cache-sized chunks, spread over ``threads`` threads (NumPy releases the GIL)."""
+        cache-sized chunks, spread over ``threads`` threads (NumPy releases the GIL);
+        ``finish(image, rows)`` post-processes each chunk in its thread (e.g. noise + uint8)."""
         n = joints.shape[0]
-        if n <= chunk:
-            return self._render_chunk(joints, target)
-        parts = [slice(i, i + chunk) for i in range(0, n, chunk)]
+        parts = [slice(i, min(i + chunk, n)) for i in range(0, n, chunk)]
+
+        def one(p):
+            img = self._render_chunk(joints[p], target[p])
+            return img if finish is None else finish(img, p)
+
+        if len(parts) == 1:
+            return one(parts[0])
         if threads > 1:
             if getattr(self, "_pool", None) is None or self._pool_size != threads:
                 from concurrent.futures import ThreadPoolExecutor
 
                 self._pool, self._pool_size = ThreadPoolExecutor(threads), threads
-            return np.concatenate(list(self._pool.map(lambda p: self._render_chunk(joints[p], target[p]), parts)))
-        return np.concatenate([self._render_chunk(joints[p], target[p]) for p in parts])
+            return np.concatenate(list(self._pool.map(one, parts)))
+        return np.concatenate([one(p) for p in parts])
 
     def _render_chunk(self, joints: np.ndarray, target: np.ndarray) -> np.ndarray:
         n = joints.shape[0]
