@@ -45,7 +45,10 @@ def test_resume_continues_frames_curves_and_recording(train_tiny, tmp_path):
     assert after[:len(before)] == before                          # the curve goes on, not restarts
     frames = [r["frames"] for r in after]
     assert frames == sorted(frames) and frames[-1] >= 384 and frames[len(before)] > before[-1]["frames"] - 1
-    assert sum(c for _, c in RunReader(run_dir / "run.mcap").topics().values()) > n_before
+    reader = RunReader(run_dir / "run.mcap")
+    assert sum(c for _, c in reader.topics().values()) > n_before
+    ids = [e["episode"] for e in reader.episodes()]
+    assert len(ids) == len(set(ids))                              # resumed episodes get fresh ids
     assert not (tmp_path / "hydra-new").exists() or not any((tmp_path / "hydra-new").iterdir())
 
 
@@ -96,6 +99,7 @@ def test_sigterm_checkpoints_closes_mcap_and_exits_in_one_line(tmp_path):
     assert p.returncode == 128 + signal.SIGTERM
     lines = [ln for ln in err.splitlines() if ln.startswith("uwrl:")]
     assert len(lines) == 1 and "SIGTERM" in lines[0] and "resume=" in lines[0]
+    assert "Traceback" not in err
     assert (tmp_path / "run" / "checkpoints" / "last.pt").exists()
     RunReader(tmp_path / "run" / "run.mcap")                      # complete: opens without a warning
 
@@ -113,7 +117,7 @@ def test_sweep_summary_reports_failures(tmp_path):
     s = write_summary(tmp_path)
     row = s["configs"]["exp=quickstart"]
     assert row["n"] == 2 and np.isclose(row["eval/success_rate"]["mean"], 0.55)
-    assert np.isclose(row["eval/success_rate"]["std"], 0.05)
+    assert np.isclose(row["eval/success_rate"]["std"], np.std([0.5, 0.6], ddof=1))
     assert s["failed"][0]["job"] == "2" and "boom" in (tmp_path / "summary.md").read_text()
     assert (tmp_path / "summary.png").exists()
 

@@ -15,6 +15,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from uwrl.envs.arm_reach import ArmReachSettings
 from uwrl.envs.underwater_waypoint import WaypointSettings
 from uwrl.sim.arm2d import ArmGeometry
+from uwrl.sim.underwater import UnderwaterConfig
 
 
 def _check(cond: bool, msg: str) -> None:
@@ -27,6 +28,11 @@ def _check(cond: bool, msg: str) -> None:
 class Arm2DSimConfig(ArmGeometry):
     name: str = "arm2d"
     render_threads: int = 0        # 0 = the job's thread count
+
+
+@dataclass
+class UnderwaterSimConfig(UnderwaterConfig):
+    name: str = "underwater"
 
 
 @dataclass
@@ -91,13 +97,15 @@ class TrainerConfig:
     eval_episodes: int = 50               # periodic evaluation, validation seeds
     final_eval_episodes: int = 100        # final evaluation, test seeds
     checkpoint_every_frames: int = 50_000
-    save_buffer: bool = True              # resume needs the replay buffer
+    save_buffer: bool = True              # periodic/interrupt checkpoints keep the replay buffer (resume needs it)
+    keep_buffer_at_end: bool = False      # a finished run drops it (gigabytes); resuming it refills a fresh one
 
     def __post_init__(self) -> None:
         _check(self.total_frames > 0, f"trainer.total_frames must be > 0 (got {self.total_frames}); set a positive budget")
         _check(self.num_envs > 0 and self.frames_per_batch > 0, "trainer.num_envs and frames_per_batch must be > 0")
         _check(self.frames_per_batch % self.num_envs == 0,
                f"trainer.frames_per_batch ({self.frames_per_batch}) must be a multiple of trainer.num_envs ({self.num_envs})")
+        _check(self.checkpoint_every_frames > 0, "trainer.checkpoint_every_frames must be > 0")
         _check(self.eval_every_frames > 0 and self.eval_episodes > 0 and self.final_eval_episodes > 0,
                "trainer: eval_every_frames, eval_episodes and final_eval_episodes must be > 0")
 
@@ -138,7 +146,7 @@ class RootConfig:
 
 
 SCHEMAS = {
-    "sim": {"arm2d": Arm2DSimConfig},
+    "sim": {"arm2d": Arm2DSimConfig, "underwater": UnderwaterSimConfig},
     "task": {"arm_reach": ArmReachTaskConfig, "underwater_waypoint": WaypointTaskConfig},
     "perception": {"none": NoPerceptionConfig},
     "algo": {"dqn": DQNConfig},

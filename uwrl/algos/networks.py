@@ -62,13 +62,12 @@ class QNetwork(nn.Module):
         if self.channels_last and x.dim() == 4:
             x = x.contiguous(memory_format=torch.channels_last)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
-            f = self.torso(x)
-            if self.dueling:
-                a = self.adv(f)
-                q = self.value(f) + a - a.mean(-1, keepdim=True)
-            else:
-                q = self.head(f)
-        return q.float()
+            f = self.torso(x)             # the convolutions are where bf16 pays
+        f = f.float()                     # heads in fp32: bf16 would quantise Q (0.125 apart near 20)
+        if self.dueling:
+            a = self.adv(f)
+            return self.value(f) + a - a.mean(-1, keepdim=True)
+        return self.head(f)
 
 
 def build_q_network(name: str, obs_shape: tuple[int, ...], n_actions: int, dueling: bool,

@@ -136,7 +136,7 @@ def bench_uwrl(num_envs: int, fast: bool) -> dict:
         run_experiment(cfg, Path(d), multirun=False)
         hist = json.loads((Path(d) / "history.json").read_text())
     rows = [r for r in hist if "train/fps" in r and r["frames"] > p["learning_starts"] + 200]
-    fps = float(np.mean([r["train/fps"] for r in rows]))
+    fps = (rows[-1]["frames"] - rows[0]["frames"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"])   # total/total, as for SB3
     return {"bench": f"DQN training, uwrl ({num_envs} env{'s' if num_envs > 1 else ''}, "
                      f"{'bf16 + channels-last' if fast else 'fp32'})", "frames_per_s": fps,
             "settings": f"TorchRL Collector + DQNLoss, same network/batch/buffer/target/updates per frame; {num_envs} envs"}

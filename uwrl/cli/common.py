@@ -8,7 +8,9 @@ import traceback
 from pathlib import Path
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
-USER_ERRORS = (ValueError, KeyError, FileNotFoundError, FloatingPointError, TypeError, NotImplementedError)
+from uwrl.registry import RegistryError
+
+USER_ERRORS = (ValueError, RegistryError, FileNotFoundError, FloatingPointError, NotImplementedError)
 
 
 def known_options(group: str) -> list[str]:

@@ -3,12 +3,14 @@ before Hydra starts, so a bad name, key, type or budget fails in one line."""
 from __future__ import annotations
 
 import json
+import logging
 import os
 import warnings
 
 os.environ.setdefault("RL_WARNINGS", "False")     # torchrl's advisory warnings
 warnings.filterwarnings("ignore", category=UserWarning)
 warnings.filterwarnings("ignore", category=DeprecationWarning)
+logging.getLogger("torchrl").setLevel(logging.WARNING)
 import shutil
 import sys
 from pathlib import Path
@@ -39,13 +41,18 @@ def first_combination(overrides: list[str]) -> list[str]:
 def preflight(overrides: list[str]) -> DictConfig:
     import uwrl.config as config
 
-    for o in first_combination(overrides):
-        key, _, value = o.partition("=")
-        group = key.lstrip("+~")
-        if (CONF_DIR / group).is_dir() and value not in known_options(group):
-            # Hydra skips an unknown `optional exp`; every group fails the same way here
-            fail("uwrl: config error", ValueError(
-                f"unknown {group} '{value}'; known: {', '.join(known_options(group))} (fix: {group}=<one of the known names>)"))
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except Exception as e:
+        fail("uwrl: bad override", e)
+    for o in parsed:
+        group = o.get_key_element().lstrip("+~")
+        values = list(o.sweep_string_iterator()) if o.is_sweep_override() else [o.get_value_element_as_str()]
+        for value in values:
+            if (CONF_DIR / group).is_dir() and value not in known_options(group):
+                # Hydra skips an unknown `optional exp`; every group fails the same way here
+                fail("uwrl: config error", ValueError(
+                    f"unknown {group} '{value}'; known: {', '.join(known_options(group))} (fix: {group}=<one of the known names>)"))
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = compose("config", overrides=first_combination(overrides))
@@ -55,29 +62,62 @@ def preflight(overrides: list[str]) -> DictConfig:
         fail("uwrl: config error", e)
 
 
-def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool) -> dict:
+# what a resumed run may change; everything else comes from the run's own config.yaml
+RESUMABLE = ("trainer.total_frames", "threads", "logger.progress", "resume")
+
+
+def resume_config(cfg: DictConfig, overrides: list[str]) -> DictConfig:
+    """The run's saved config, with only the RESUMABLE keys taken from this command."""
+    from omegaconf import OmegaConf
+
+    saved_path = Path(cfg.resume) / "config.yaml"
+    if not saved_path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {Path(cfg.resume) / 'checkpoints' / 'last.pt'} "
+                                f"(fix: pass a run directory that has config.yaml and checkpoints/last.pt)")
+    other = [o.split("=", 1)[0] for o in overrides
+             if o.split("=", 1)[0].lstrip("+~") not in RESUMABLE and not o.startswith(("exp=", "hydra"))]
+    if other:
+        raise ValueError(f"resume continues the run's own config; {', '.join(other)} cannot change "
+                         f"(fix: pass only {', '.join(RESUMABLE)}, or start a new run)")
+    saved = OmegaConf.load(saved_path)
+    given = {o.split("=", 1)[0] for o in overrides}
+    with open_dict(saved):
+        for key in RESUMABLE:
+            if key in given:
+                OmegaConf.update(saved, key, OmegaConf.select(cfg, key))
+        saved.resume = str(cfg.resume)
+    return saved
+
+
+def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: list[str] | None = None) -> dict:
     import torch
 
+    import uwrl.config as config
     from uwrl.registry import ALGOS
     from uwrl.train.offpolicy import train_offpolicy
     from uwrl.train.run import Run, seed_everything
 
+    state = None
+    if cfg.resume:
+        cfg = resume_config(cfg, overrides or [])
+        state = Run.load(Path(cfg.resume))
+        if run_dir.resolve() != Path(cfg.resume).resolve() and run_dir.is_dir() and \
+                set(os.listdir(run_dir)) <= {".hydra", "train.log", "status.json"}:
+            shutil.rmtree(run_dir)   # Hydra's fresh dir is not needed: the run continues where it was
+        run_dir = Path(cfg.resume)
+    config.validate(cfg)             # every sweep job, not only the first combination
+    if cfg.device != "cpu":
+        raise ValueError(f"device '{cfg.device}' is not supported yet (fix: device=cpu)")
     with open_dict(cfg):
         cfg.threads = cfg.threads or (1 if multirun else (os.cpu_count() or 1))
     torch.set_num_threads(cfg.threads)
     seed_everything(cfg.seed)
-    state = None
-    if cfg.resume:
-        from uwrl.train.run import Run as _Run
-
-        state = _Run.load(Path(cfg.resume))
-        if run_dir.resolve() != Path(cfg.resume).resolve() and set(os.listdir(run_dir)) <= {".hydra"}:
-            shutil.rmtree(run_dir)   # Hydra's fresh dir is not needed: the run continues where it was
-        run_dir = Path(cfg.resume)
     algo_cls = ALGOS.get(cfg.algo.name)
     trainers = {"offpolicy": train_offpolicy}
     with Run(run_dir, cfg, resume=state is not None) as run:
-        return trainers[algo_cls.kind](cfg, run, state)
+        final = trainers[algo_cls.kind](cfg, run, state)
+    (run_dir / "status.json").write_text(json.dumps({"status": "ok"}))
+    return final
 
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
@@ -86,9 +126,7 @@ def hydra_main(cfg: DictConfig):
     multirun = hc.mode == RunMode.MULTIRUN
     run_dir = Path(hc.runtime.output_dir)
     try:
-        final = run_experiment(cfg, run_dir, multirun)
-        (run_dir / "status.json").write_text(json.dumps({"status": "ok"}))
-        return final
+        return run_experiment(cfg, run_dir, multirun, list(hc.overrides.task))
     except SystemExit:
         raise
     except Exception as e:
@@ -102,8 +140,11 @@ def hydra_main(cfg: DictConfig):
 
 
 def main() -> None:
-    overrides = [a for a in sys.argv[1:] if not a.startswith("-")]
-    preflight(overrides)
+    from hydra._internal.utils import get_args_parser
+
+    args = get_args_parser().parse_args()
+    if not (args.cfg or args.help or args.hydra_help or args.info or args.shell_completion):
+        preflight(args.overrides)
     hydra_main()
 
 

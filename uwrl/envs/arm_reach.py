@@ -84,6 +84,8 @@ class ArmReachBatch:
 
     def seed(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
+        self._noise_field = None
+        self._noise_seed = int(seed)
 
     # -- state --------------------------------------------------------------------------------
     def _reachable(self, p: np.ndarray) -> np.ndarray:
@@ -133,7 +135,7 @@ class ArmReachBatch:
         each frame takes a random window of a large pre-drawn noise field, flipped at random."""
         h = w = self.s.image_size
         if getattr(self, "_noise_field", None) is None:
-            field_rng = np.random.default_rng(self.rng.integers(1 << 32))
+            field_rng = np.random.default_rng([self._noise_seed, 1])   # its own stream: reseeding is exact
             self._noise_field = field_rng.standard_normal((64, 2 * h, 2 * w), dtype=np.float32) * np.float32(self.s.noise_std)
         f = self._noise_field
         k, r0, c0 = self.rng.integers(0, f.shape[0], n), self.rng.integers(0, h, n), self.rng.integers(0, w, n)

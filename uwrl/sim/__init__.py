@@ -1,2 +1,3 @@
 """Simulator backends: physics and rendering only (no rewards, no torch)."""
 from uwrl.sim import arm2d  # noqa: F401
+from uwrl.sim import underwater  # noqa: F401,E402

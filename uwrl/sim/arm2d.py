@@ -44,8 +44,8 @@ class ArmGeometry:
         lo, hi = np.asarray(self.joint_low), np.asarray(self.joint_high)
         if lo.shape != (3,) or hi.shape != (3,) or np.any(lo >= hi):
             raise ValueError("arm2d: joint_low/joint_high need 3 values each with low < high")
-        if min(self.link_lengths) <= 0 or self.link_width <= 0:
-            raise ValueError("arm2d: link_lengths and link_width must be positive")
+        if len(self.link_lengths) != 3 or min(self.link_lengths) <= 0 or self.link_width <= 0:
+            raise ValueError("arm2d: link_lengths needs 3 positive values and link_width must be positive")
 
     @property
     def reach(self) -> float:

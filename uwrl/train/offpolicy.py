@@ -70,51 +70,50 @@ class EpisodeTracker:
 
 def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
     T, A = cfg.trainer, cfg.algo
-    env = make_env(cfg, T.num_envs, seed=cfg.seed)
-    algo = make_algo(cfg, env)
-    core = env.core
-    frames = 0
-    if resume_state is not None:
-        algo.load_state_dict(resume_state["algo"])
-        frames = int(resume_state["frames"])
-        run.restore(resume_state)
-        core.rng.bit_generator.state = resume_state["env_rng"]
-        bdir = run.ckpt_dir / "buffer"
-        if bdir.is_dir():
-            algo.buffer.loads(bdir)
-        else:
-            print(f"uwrl: {bdir} missing (the run had finished); resuming with an empty replay buffer", file=sys.stderr)
-    tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed)
-    camera_topic, pose_topics = core.camera_topic, core.pose_topics
-    settings = core.describe()
-
-    def greedy(obs):
-        return algo.act_greedy(obs)
-
-    def evaluate(split: str, n: int) -> dict[str, float]:
-        keep = n if cfg.logger.eval_episodes_per_eval < 0 else min(n, cfg.logger.eval_episodes_per_eval)
-        out = run_episodes(cfg, greedy, n, split, keep=keep)
-        for ep in out["episodes"]:
-            if not run.record_episode("eval", ep, frames, out["camera_topic"], out["pose_topics"]):
-                break
-        return {f"eval/{k}": v for k, v in out["metrics"].items()}
-
-    def checkpoint(with_buffer: bool = True):
-        run.save({"algo": algo.state_dict(), "frames": frames, "env_rng": core.rng.bit_generator.state},
-                 algo.buffer if with_buffer else None)
-
-    remaining = T.total_frames - frames
-    next_eval = (frames // T.eval_every_frames + 1) * T.eval_every_frames
-    next_ckpt = (frames // T.checkpoint_every_frames + 1) * T.checkpoint_every_frames
-    log_every = max(T.frames_per_batch, T.total_frames // 100)
-    next_log = (frames // log_every + 1) * log_every
-    last_eval = next((r["eval/success_rate"] for r in reversed(run.history) if "eval/success_rate" in r), float("nan"))
-    update_debt, losses = 0.0, []
-    bar = tqdm(total=T.total_frames, initial=frames, unit="fr", dynamic_ncols=True, disable=not cfg.logger.progress,
-               desc=cfg.exp_name, file=sys.stderr, mininterval=1.0 if sys.stderr.isatty() else 30.0)
-    t_fps, f_fps = time.perf_counter(), frames
-    collector = None
+    collector, frames = None, 0
     try:
+        env = make_env(cfg, T.num_envs, seed=cfg.seed)
+        algo = make_algo(cfg, env)
+        core = env.core
+        if resume_state is not None:
+            algo.load_state_dict(resume_state["algo"])
+            frames = int(resume_state["frames"])
+            run.restore(resume_state)
+            core.rng.bit_generator.state = resume_state["env_rng"]
+            bdir = run.ckpt_dir / "buffer"
+            if bdir.is_dir():
+                algo.buffer.loads(bdir)
+            else:
+                print(f"uwrl: {bdir} missing (the run had finished); resuming with an empty replay buffer", file=sys.stderr)
+        tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed)
+        camera_topic, pose_topics = core.camera_topic, core.pose_topics
+        settings = core.describe()
+
+        def greedy(obs):
+            return algo.act_greedy(obs)
+
+        def evaluate(split: str, n: int) -> dict[str, float]:
+            keep = n if cfg.logger.eval_episodes_per_eval < 0 else min(n, cfg.logger.eval_episodes_per_eval)
+            out = run_episodes(cfg, greedy, n, split, keep=keep)
+            for ep in out["episodes"]:
+                if not run.record_episode("eval", ep, frames, out["camera_topic"], out["pose_topics"]):
+                    break
+            return {f"eval/{k}": v for k, v in out["metrics"].items()}
+
+        def checkpoint(with_buffer: bool = True):
+            run.save({"algo": algo.state_dict(), "frames": frames, "env_rng": core.rng.bit_generator.state},
+                     algo.buffer if with_buffer else None)
+
+        remaining = T.total_frames - frames
+        next_eval = (frames // T.eval_every_frames + 1) * T.eval_every_frames
+        next_ckpt = (frames // T.checkpoint_every_frames + 1) * T.checkpoint_every_frames
+        log_every = max(T.frames_per_batch, T.total_frames // 100)
+        next_log = (frames // log_every + 1) * log_every
+        last_eval = next((r["eval/success_rate"] for r in reversed(run.history) if "eval/success_rate" in r), float("nan"))
+        update_debt, losses = 0.0, []
+        bar = tqdm(total=T.total_frames, initial=frames, unit="fr", dynamic_ncols=True, disable=not cfg.logger.progress,
+                   desc=cfg.exp_name, file=sys.stderr, mininterval=1.0 if sys.stderr.isatty() else 30.0)
+        t_fps, f_fps = time.perf_counter(), frames
         if remaining > 0:
             collector = Collector(env, algo.policy, frames_per_batch=T.frames_per_batch, total_frames=remaining,
                                   init_random_frames=max(0, A.learning_starts - frames))
@@ -147,14 +146,16 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
                     next_eval += T.eval_every_frames
                     bar.set_postfix(eps=f"{algo.epsilon:.2f}", eval_success=f"{last_eval:.2f}", refresh=False)
                 if frames >= next_ckpt:
-                    checkpoint()
+                    checkpoint(T.save_buffer)
                     next_ckpt += T.checkpoint_every_frames
                 bar.update(n)
             collector.shutdown()
             collector = None
         bar.close()
-        checkpoint(with_buffer=T.save_buffer)
         final = evaluate("test", T.final_eval_episodes)
+        checkpoint(with_buffer=False)      # after the test episodes, so their ids are not reused
+        if not T.keep_buffer_at_end:
+            run.drop_buffer()
         final.update({"eval/split": "test", "eval/episodes": T.final_eval_episodes})
         run.log(frames, {k.replace("eval/", "test/"): v for k, v in final.items() if isinstance(v, float)}, curve=False)
         run.finish(final, settings)
@@ -163,11 +164,16 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
         print(f"run directory: {run.dir}")
         return final
     except Interrupted as e:
-        bar.close()
+        if "bar" in locals():
+            bar.close()
         if collector is not None:
             collector.shutdown()
-        checkpoint()
+        if "algo" not in locals():
+            run.close()
+            print(f"uwrl: {e} during set-up; nothing to checkpoint yet", file=sys.stderr)
+            raise SystemExit(128 + e.signum)
+        checkpoint(T.save_buffer)
         run.close()
         print(f"uwrl: {e} at {frames} frames; checkpoint saved, recording closed. "
-              f"Continue with: make train EXP={cfg.exp_name} ARGS=\"resume={run.dir}\"", file=sys.stderr)
+              f"Continue with: make train ARGS=\"resume={run.dir}\"", file=sys.stderr)
         raise SystemExit(128 + e.signum)

@@ -8,18 +8,20 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-PANELS = (("eval/success_rate", "success rate"), ("eval/mean_return", "return"), ("eval/mean_max_q", "mean max Q"))
+# (eval key, train key or None, label)
+PANELS = (("eval/success_rate", "train/success_rate", "success rate"),
+          ("eval/mean_return", "train/episode_return", "return"),
+          ("eval/mean_max_q", None, "mean max Q"))
 
 
 def plot_curves(history: list[dict], path: Path, title: str = "", settings: dict | None = None) -> None:
     fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
-    for ax, (key, label) in zip(axes, PANELS):
+    for ax, (key, train_key, label) in zip(axes, PANELS):
         rows = [r for r in history if key in r]
         ax.plot([r["frames"] for r in rows], [r[key] for r in rows], marker="o", ms=3, label="eval (val seeds)")
-        train_key = key.replace("eval/", "train/")
-        trows = [r for r in history if train_key in r]
+        trows = [r for r in history if train_key in r] if train_key else []
         if trows:
-            ax.plot([r["frames"] for r in trows], [r[train_key] for r in trows], alpha=0.5, label="train")
+            ax.plot([r["frames"] for r in trows], [r[train_key] for r in trows], alpha=0.5, label="train (last 100 episodes)")
         ax.set_xlabel("frames")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)

@@ -79,8 +79,11 @@ class Run:
                 "task": {k: str(v) for k, v in OmegaConf.to_container(cfg.task, resolve=True).items()}}
         lg = cfg.logger
         self.recorder = RunRecorder(mcap_path, metadata=meta, budget_mb=lg.budget_mb) if lg.record else None
+        self._copied_next_id = 0
         if previous is not None and self.recorder is not None:
-            self.recorder.copy_from(RunReader(previous))
+            old = RunReader(previous)
+            self.recorder.copy_from(old)
+            self._copied_next_id = max((e["episode"] for e in old.episodes()), default=-1) + 1
             previous.unlink()
         self._old_handlers = {}
 
@@ -126,7 +129,7 @@ class Run:
         state = {**state, "history": self.history, "episode_id": self.episode_id, "wall_s": self.wall,
                  "rng": rng_state(), "format": "uwrl-checkpoint-1"}
         torch.save(state, tmp)
-        if buffer is not None:
+        if buffer is not None and len(buffer) > 0:
             bdir, btmp = self.ckpt_dir / "buffer", self.ckpt_dir / "buffer.tmp"
             shutil.rmtree(btmp, ignore_errors=True)
             buffer.dumps(btmp)
@@ -134,6 +137,10 @@ class Run:
             btmp.rename(bdir)
         tmp.replace(path)
         return path
+
+    def drop_buffer(self) -> None:
+        """A finished run's buffer is gigabytes; resume of a finished run starts a fresh one."""
+        shutil.rmtree(self.ckpt_dir / "buffer", ignore_errors=True)
 
     @staticmethod
     def load(run_dir: Path) -> dict:
@@ -150,7 +157,8 @@ class Run:
 
     def restore(self, state: dict) -> None:
         self.history = list(state["history"])
-        self.episode_id = int(state["episode_id"])
+        # episodes recorded after that checkpoint were copied too: never reuse their ids
+        self.episode_id = max(int(state["episode_id"]), self._copied_next_id)
         self.wall_before = float(state["wall_s"])
         set_rng_state(state["rng"])
 

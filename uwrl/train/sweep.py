@@ -30,14 +30,15 @@ def summarise(sweep_dir: Path) -> dict:
         names = sorted({k for r in rows for k in r if k not in ("job", "seed")})
         table[key] = {"n": len(rows), "seeds": [r["seed"] for r in rows],
                       **{k: {"mean": float(np.mean([r[k] for r in rows if k in r])),
-                             "std": float(np.std([r[k] for r in rows if k in r]))} for k in names}}
+                             "std": float(np.std([r[k] for r in rows if k in r], ddof=1)) if len(rows) > 1 else 0.0}
+                         for k in names}}
     return {"sweep_dir": str(sweep_dir), "configs": table, "failed": failed}
 
 
 def to_markdown(summary: dict) -> str:
     lines = [f"# Sweep summary: {summary['sweep_dir']}", ""]
     for key, row in summary["configs"].items():
-        lines += [f"## {key}  (seeds: {', '.join(row['seeds'])}; n = {row['n']})", "", "| metric | mean ± std |", "|---|---|"]
+        lines += [f"## {key}  (seeds: {', '.join(row['seeds'])}; n = {row['n']})", "", "| metric | mean ± std (sample std over seeds) |", "|---|---|"]
         for k, v in row.items():
             if isinstance(v, dict):
                 lines.append(f"| {k} | {v['mean']:.4g} ± {v['std']:.2g} |")

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/sim/underwater@_here_
+  - _self_
