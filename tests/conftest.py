@@ -29,9 +29,10 @@ def train_tiny(tmp_path):
     from uwrl.cli.train import run_experiment
 
     def go(exp="quickstart", extra=(), run_dir=None):
-        cfg = compose_cfg([f"exp={exp}", *TINY, *extra])
+        overrides = [f"exp={exp}", *TINY, *extra]
+        cfg = compose_cfg(overrides)
         d = run_dir or tmp_path / f"{exp}-{len(list(tmp_path.iterdir()))}"
         d.mkdir(parents=True, exist_ok=True)
-        return run_experiment(cfg, d, multirun=False), d
+        return run_experiment(cfg, d, multirun=False, overrides=overrides), d
 
     return go

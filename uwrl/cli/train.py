@@ -74,12 +74,13 @@ def resume_config(cfg: DictConfig, overrides: list[str]) -> DictConfig:
     if not saved_path.is_file():
         raise FileNotFoundError(f"no checkpoint at {Path(cfg.resume) / 'checkpoints' / 'last.pt'} "
                                 f"(fix: pass a run directory that has config.yaml and checkpoints/last.pt)")
-    other = [o.split("=", 1)[0] for o in overrides
-             if o.split("=", 1)[0].lstrip("+~") not in RESUMABLE and not o.startswith(("exp=", "hydra"))]
+    saved = OmegaConf.load(saved_path)
+    keys = [o.split("=", 1)[0].lstrip("+~") for o in overrides]
+    other = [k for k in keys if k not in RESUMABLE and not k.startswith("hydra") and (CONF_DIR / k).is_dir() is False
+             and OmegaConf.select(cfg, k) != OmegaConf.select(saved, k)]
     if other:
         raise ValueError(f"resume continues the run's own config; {', '.join(other)} cannot change "
                          f"(fix: pass only {', '.join(RESUMABLE)}, or start a new run)")
-    saved = OmegaConf.load(saved_path)
     given = {o.split("=", 1)[0] for o in overrides}
     with open_dict(saved):
         for key in RESUMABLE:
