@@ -144,3 +144,16 @@ def test_success_bonus_is_paid_once_on_success():
     env.reset()
     _, r, term, _, info = env.step(np.array([4]))          # a no-op; every pose is within 5 m
     assert info["success"][0] and term[0] and np.isclose(r[0], 10.0, atol=1e-3)
+
+
+def test_step_cost_makes_parking_cost_and_ends_a_parked_episode():
+    env = ArmReachBatch(1, ArmReachSettings(reward="potential", step_cost=0.1), seed=0)
+    env.reset()
+    rewards = []
+    for _ in range(30):
+        _, r, term, _, _ = env.step(np.array([4]))          # park: a no-op every step
+        rewards.append(r[0])
+        if term[0]:
+            break
+    np.testing.assert_allclose(rewards, -0.1, atol=1e-6)
+    assert term[0] and sum(rewards) < -1 <= sum(rewards[:-1])   # summed reward below -1 ends it (seed rule)

@@ -33,6 +33,7 @@ class ArmReachSettings:
     reward: str = "sign"           # sign | potential
     reward_scale: float = 0.1      # m of progress worth 1 (potential)
     success_bonus: float = 0.0     # added on success
+    step_cost: float = 0.0         # subtracted every step, so parking (no-op forever) is not free
 
     def __post_init__(self) -> None:
         for key in ("dtheta", "success_radius", "max_steps", "frame_stack", "image_size"):
@@ -40,7 +41,7 @@ class ArmReachSettings:
                 raise ValueError(f"arm_reach: {key} must be > 0 (got {getattr(self, key)})")
         if self.reward not in ("sign", "potential"):
             raise ValueError(f"arm_reach: reward must be sign or potential (got {self.reward})")
-        if self.noise_std < 0 or self.target_speed < 0:
+        if self.noise_std < 0 or self.target_speed < 0 or self.step_cost < 0:
             raise ValueError("arm_reach: noise_std and target_speed must be >= 0")
 
 
@@ -180,6 +181,8 @@ class ArmReachBatch:
         success = d < self.s.success_radius
         if self.s.success_bonus:
             reward = reward + np.float32(self.s.success_bonus) * success
+        if self.s.step_cost:
+            reward = reward - np.float32(self.s.step_cost)
         self.ret += reward
         terminated = success | (self.ret < -1)
         truncated = ~terminated & (self.steps >= self.s.max_steps)
