@@ -113,15 +113,18 @@ class ArmReachBatch:
         ang = self.rng.uniform(0, 2 * np.pi, idx.size)
         self.target_vel[idx] = self.s.target_speed * np.stack([np.cos(ang), np.sin(ang)], -1)
 
-    def _distance(self, idx=slice(None)) -> np.ndarray:
-        ee = end_effectors(self.q[idx], self.g)
+    def _distance(self, idx=slice(None), joints: np.ndarray | None = None) -> np.ndarray:
+        ee = end_effectors(self.q[idx], self.g) if joints is None else joints[:, :, 3]
         return np.linalg.norm(ee - self.target[idx, None], axis=-1).min(-1)
 
-    def _frames(self, idx=slice(None)) -> np.ndarray:
-        """uint8 frames of the episodes ``idx``; noise and quantisation run in the render threads
-        (their random draws are made here first, so results do not depend on thread timing)."""
-        q, target = self.q[idx], self.target[idx]
-        noise = self._noise_windows(q.shape[0]) if self.s.noise_std > 0 else None
+    def _frames(self, idx=slice(None), joints: np.ndarray | None = None) -> np.ndarray:
+        """uint8 frames of the episodes ``idx`` (``joints``: their kinematics, if already known);
+        noise and quantisation run in the render threads (their random draws are made here
+        first, so results do not depend on thread timing)."""
+        target = self.target[idx]
+        if joints is None:
+            joints = forward_kinematics(self.q[idx], self.g)
+        noise = self._noise_windows(target.shape[0]) if self.s.noise_std > 0 else None
 
         def finish(y, rows):
             if noise is not None:
@@ -129,7 +132,7 @@ class ArmReachBatch:
             np.clip(y + 0.5, 0, 255, out=y)
             return y.astype(np.uint8)
 
-        return self.renderer.render_luma(forward_kinematics(q, self.g), target, self.render_threads, finish=finish)
+        return self.renderer.render_luma(joints, target, self.render_threads, finish=finish)
 
     def _noise_windows(self, n: int):
         """Gaussian sensor noise. Drawing 7 M normals a step would cost more than rendering, so
@@ -158,7 +161,6 @@ class ArmReachBatch:
             self.steps[idx] = 0
             self.ret[idx] = 0
             self.dist[idx] = self._distance(idx)
-            self.last_reset_pose = self.pose_vector()
             stack = self.stack.copy()
             stack[idx] = self._frames(idx)[:, None]
             self.stack = stack
@@ -171,7 +173,8 @@ class ArmReachBatch:
         self.q = np.clip(self.q + self.moves[action], self.lo, self.hi)
         if self.s.target_speed > 0:
             self._move_target()
-        d = self._distance()
+        joints = forward_kinematics(self.q, self.g)          # once per step: reward, frames, poses
+        d = self._distance(joints=joints)
         if self.s.reward == "sign":
             reward = np.where(d < self.dist - 1e-6, 1.0, np.where(d > self.dist + 1e-6, -1.0, 0.0)).astype(np.float32)
         else:
@@ -188,9 +191,9 @@ class ArmReachBatch:
         truncated = ~terminated & (self.steps >= self.s.max_steps)
         stack = np.empty_like(self.stack)
         stack[:, :-1] = self.stack[:, 1:]
-        stack[:, -1] = self._frames()
+        stack[:, -1] = self._frames(joints=joints)
         self.stack = stack
-        return stack, reward, terminated, truncated, {"success": success, "distance": d, "pose": self.pose_vector()}
+        return stack, reward, terminated, truncated, {"success": success, "distance": d, "pose": self.pose_vector(joints)}
 
     def _move_target(self) -> None:
         """Constant-speed drift that turns back where the target would leave the reachable set."""
@@ -207,9 +210,9 @@ class ArmReachBatch:
     camera_topic = "/arm/camera"
     pose_size = 18
 
-    def pose_vector(self) -> np.ndarray:
+    def pose_vector(self, joints: np.ndarray | None = None) -> np.ndarray:
         """(N, 18): joints of both arms (2 x 4 points x 2) then the target (2), for recording."""
-        j = forward_kinematics(self.q, self.g).reshape(self.n, 16)
+        j = (forward_kinematics(self.q, self.g) if joints is None else joints).reshape(self.n, 16)
         return np.concatenate([j, self.target], 1)
 
     @staticmethod

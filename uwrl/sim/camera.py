@@ -27,11 +27,12 @@ Distances
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 
 import numpy as np
 
+from .mapping import dataclass_from_mapping
 from .frames import euler_to_rotmat, quat_to_rotmat, rotmat_to_quat
 
 __all__ = ["CameraConfig", "Camera", "projection_from_K", "linearize_depth"]
@@ -70,16 +71,8 @@ class CameraConfig:
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any] | "CameraConfig" | None) -> "CameraConfig":
-        if m is None:
-            return cls()
-        if isinstance(m, cls):
-            return m
-        m = dict(m)
-        known = {f.name for f in fields(cls)}
-        extra = sorted(set(m) - known)
-        if extra:
-            raise ValueError(f"camera: unknown key(s) {', '.join(extra)} (fix: use {', '.join(sorted(known))})")
-        return cls(**m)
+        """Build from a dict/DictConfig; an unknown key is a one-line error."""
+        return dataclass_from_mapping(cls, m, "camera")
 
 
 def linearize_depth(d: np.ndarray, near: float, far: float) -> np.ndarray:

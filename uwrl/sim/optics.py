@@ -20,12 +20,14 @@ The render's uint8 RGB is used as J directly (no gamma handling).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 import yaml
+
+from .mapping import dataclass_from_mapping
 
 __all__ = ["WaterType", "OpticsConfig", "WATER_DIR", "available_waters", "load_water",
            "transmission", "underwater", "gaussian_blur", "add_marine_snow", "to_uint8", "CHANNELS"]
@@ -65,16 +67,8 @@ class OpticsConfig:
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any] | "OpticsConfig" | None) -> "OpticsConfig":
-        if m is None:
-            return cls()
-        if isinstance(m, cls):
-            return m
-        m = dict(m)
-        known = {f.name for f in fields(cls)}
-        extra = sorted(set(m) - known)
-        if extra:
-            raise ValueError(f"optics: unknown key(s) {', '.join(extra)} (fix: use {', '.join(sorted(known))})")
-        return cls(**m)
+        """Build from a dict/DictConfig; an unknown key is a one-line error."""
+        return dataclass_from_mapping(cls, m, "optics")
 
 
 # ---------------------------------------------------------------------------- presets

@@ -24,13 +24,14 @@ most ``max_tries`` times; a field too full raises a one-line ``ValueError`` nami
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from uwrl.splits import split_seed
 
+from .mapping import dataclass_from_mapping
 from .frames import euler_to_quat, ned_to_pybullet, quat_ned_to_pybullet
 
 __all__ = ["SceneConfig", "Obstacle", "Scene", "generate_scene", "scene_for", "build_in_pybullet",
@@ -92,16 +93,7 @@ class SceneConfig:
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any] | "SceneConfig" | None) -> "SceneConfig":
         """Build from a dict/DictConfig; an unknown key is a one-line error."""
-        if m is None:
-            return cls()
-        if isinstance(m, cls):
-            return m
-        m = dict(m)
-        known = {f.name for f in fields(cls)}
-        extra = sorted(set(m) - known)
-        if extra:
-            raise ValueError(f"scene: unknown key(s) {', '.join(extra)} (fix: use {', '.join(sorted(known))})")
-        return cls(**m)
+        return dataclass_from_mapping(cls, m, "scene")
 
     @property
     def band_center(self) -> float:

@@ -23,7 +23,8 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0) -> dict:
     length = np.zeros(n, np.int64)
     success = np.zeros(n, bool)
     maxq_sum, maxq_count = 0.0, 0
-    kept = [{"frames": [obs[i, -1].copy()], "pose": [core.pose_vector()[i]], "action": [], "reward": [],
+    pose0 = core.pose_vector()
+    kept = [{"frames": [obs[i, -1].copy()], "pose": [pose0[i]], "action": [], "reward": [],
              "done": [], "q": []} for i in range(min(keep, n))]
     t0 = time.perf_counter()
     steps = 0

@@ -89,12 +89,9 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
         camera_topic, pose_topics = core.camera_topic, core.pose_topics
         settings = core.describe()
 
-        def greedy(obs):
-            return algo.act_greedy(obs)
-
         def evaluate(split: str, n: int) -> dict[str, float]:
             keep = n if cfg.logger.eval_episodes_per_eval < 0 else min(n, cfg.logger.eval_episodes_per_eval)
-            out = run_episodes(cfg, greedy, n, split, keep=keep)
+            out = run_episodes(cfg, algo.act_greedy, n, split, keep=keep)
             for ep in out["episodes"]:
                 if not run.record_episode("eval", ep, frames, out["camera_topic"], out["pose_topics"]):
                     break
