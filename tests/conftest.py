@@ -8,9 +8,12 @@ warnings.filterwarnings("ignore")
 
 # A budget small enough to smoke-run any experiment in seconds.
 TINY = ["trainer.total_frames=256", "trainer.num_envs=4", "trainer.frames_per_batch=32",
-        "algo.learning_starts=64", "algo.buffer_size=1000", "trainer.eval_every_frames=128",
+        "trainer.eval_every_frames=128",
         "trainer.eval_episodes=3", "trainer.final_eval_episodes=4", "trainer.checkpoint_every_frames=128",
         "logger.progress=false", "threads=1"]
+# and per algorithm (keys only some algorithms have)
+TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000"], "ppo": ["algo.minibatch_size=16"],
+             "a2c": []}
 
 
 def compose_cfg(overrides=()):
@@ -29,7 +32,8 @@ def train_tiny(tmp_path):
     from uwrl.cli.train import run_experiment
 
     def go(exp="quickstart", extra=(), run_dir=None):
-        overrides = [f"exp={exp}", *TINY, *extra]
+        algo = compose_cfg([f"exp={exp}", *extra]).algo.name
+        overrides = [f"exp={exp}", *TINY, *TINY_ALGO[algo], *extra]
         cfg = compose_cfg(overrides)
         d = run_dir or tmp_path / f"{exp}-{len(list(tmp_path.iterdir()))}"
         d.mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import TINY
+from conftest import TINY, TINY_ALGO, compose_cfg
 from uwrl.cli.common import CONF_DIR, known_options
 from uwrl.recording import RunReader
 
@@ -19,7 +19,11 @@ def test_every_experiment_smoke_runs(exp, train_tiny):
     final, run_dir = train_tiny(exp)
     assert 0.0 <= final["eval/success_rate"] <= 1.0
     metrics = json.loads((run_dir / "metrics.json").read_text())
-    assert {"eval/success_rate", "eval/mean_return", "eval/mean_max_q"} <= set(metrics)
+    assert {"eval/success_rate", "eval/mean_return"} <= set(metrics)
+    if compose_cfg([f"exp={exp}"]).algo.name == "dqn":     # value-based: max-Q is a curve
+        assert "eval/mean_max_q" in metrics
+    else:                                                   # the waypoint task reports distances
+        assert {"eval/final_distance", "eval/path_length", "scenario/seed_test/final_distance"} <= set(metrics)
     assert metrics["task"]["max_steps"] > 0                      # settings travel with the figure
     for name in ("config.yaml", "run.mcap", "curves.png", "history.json", "checkpoints/last.pt"):
         assert (run_dir / name).exists(), name
@@ -86,7 +90,7 @@ def test_replay_rrd_of_a_run_verifies(train_tiny, tmp_path):
 
 
 def test_sigterm_checkpoints_closes_mcap_and_exits_in_one_line(tmp_path):
-    over = [o for o in TINY if not o.startswith("trainer.total_frames")] + [
+    over = [o for o in TINY if not o.startswith("trainer.total_frames")] + TINY_ALGO["dqn"] + [
         "trainer.total_frames=1000000", f"hydra.run.dir={tmp_path}/run"]
     p = subprocess.Popen([sys.executable, "-m", "uwrl.cli.train", "exp=quickstart", *over], cwd=CONF_DIR.parent,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -124,7 +128,7 @@ def test_sweep_summary_reports_failures(tmp_path):
 
 @pytest.mark.slow
 def test_real_sweep_runs_jobs_in_parallel_and_survives_a_failing_job(tmp_path):
-    over = [o for o in TINY if not o.startswith("threads")]
+    over = [o for o in TINY if not o.startswith("threads")] + TINY_ALGO["dqn"]
     r = subprocess.run([sys.executable, "-m", "uwrl.cli.train", "--multirun", "exp=quickstart", "seed=0,1",
                         "algo.lr=1e-4,-1", *over, f"hydra.sweep.dir={tmp_path}/sweep"],
                        cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=600)
@@ -145,7 +149,7 @@ def test_make_eval_writes_metrics_table_and_replayable_recording(train_tiny):
 
 
 def test_resume_from_a_directory_without_checkpoint_fails_in_one_line(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "uwrl.cli.train", "exp=quickstart", *TINY, f"resume={tmp_path}",
+    r = subprocess.run([sys.executable, "-m", "uwrl.cli.train", "exp=quickstart", *TINY, *TINY_ALGO["dqn"], f"resume={tmp_path}",
                         f"hydra.run.dir={tmp_path}/new"], cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=120)
     assert r.returncode == 1
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]

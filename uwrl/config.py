@@ -16,6 +16,7 @@ from uwrl.envs.arm_reach import ArmReachSettings
 from uwrl.envs.underwater_waypoint import WaypointSettings
 from uwrl.sim.arm2d import ArmGeometry
 from uwrl.sim.underwater import UnderwaterConfig
+from uwrl.train.curriculum import CurriculumConfig
 
 
 def _check(cond: bool, msg: str) -> None:
@@ -33,6 +34,13 @@ class Arm2DSimConfig(ArmGeometry):
 @dataclass
 class UnderwaterSimConfig(UnderwaterConfig):
     name: str = "underwater"
+
+
+@dataclass
+class FossenSimConfig:
+    """The batched Fossen model alone, for state-only tasks: thousands of vehicles per NumPy call
+    and no PyBullet; the vehicle file and the physics/control rates are the task's settings."""
+    name: str = "fossen"
 
 
 @dataclass
@@ -86,6 +94,51 @@ class DQNConfig:
         _check(0 < self.tau <= 1, "algo.tau must be in (0, 1]")
 
 
+@dataclass
+class ActorCriticConfig:
+    """PPO's defaults (CleanRL/SB3 continuous-control values); A2C's below."""
+    name: str = "ppo"
+    hidden: list[int] = field(default_factory=lambda: [64, 64])
+    activation: str = "tanh"              # tanh | relu | elu
+    state_independent_std: bool = True    # one learned log-std per action (else predicted by the net)
+    init_log_std: float = 0.0
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    lr: float = 3e-4
+    lr_schedule: str = "constant"         # constant | linear (to 0 at trainer.total_frames)
+    optimizer: str = "adam"               # adam | rmsprop
+    epochs: int = 10                      # passes over each collected batch
+    minibatch_size: int = 4096            # frames per gradient step (>= the batch = the whole batch)
+    clip_epsilon: float = 0.2             # PPO only
+    normalize_advantage: bool = True      # PPO only
+    entropy_coeff: float = 0.0
+    critic_coeff: float = 0.5
+    max_grad_norm: float = 0.5
+    reward_scale: float = 0.1             # rewards are multiplied by this for learning (reports stay unscaled)
+
+    def __post_init__(self) -> None:
+        _check(self.activation in ("tanh", "relu", "elu"), f"algo.activation must be tanh, relu or elu (got {self.activation})")
+        _check(self.optimizer in ("adam", "rmsprop"), f"algo.optimizer must be adam or rmsprop (got {self.optimizer})")
+        _check(self.lr_schedule in ("constant", "linear"), f"algo.lr_schedule must be constant or linear (got {self.lr_schedule})")
+        _check(len(self.hidden) > 0 and min(self.hidden) > 0, f"algo.hidden must be positive layer widths (got {self.hidden})")
+        _check(0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1, "algo: need 0 < gamma <= 1 and 0 <= gae_lambda <= 1")
+        _check(self.lr > 0 and self.epochs > 0 and self.minibatch_size > 0, "algo.lr, epochs and minibatch_size must be > 0")
+        _check(self.reward_scale > 0 and self.max_grad_norm > 0, "algo.reward_scale and max_grad_norm must be > 0")
+
+
+@dataclass
+class A2CConfig(ActorCriticConfig):
+    """SB3's A2C defaults (the seed trained Stable Baselines' A2C): 5-step rollouts, one pass,
+    RMSprop 7e-4, no GAE smoothing (lambda 1), no advantage normalisation."""
+    name: str = "a2c"
+    lr: float = 7e-4
+    optimizer: str = "rmsprop"
+    gae_lambda: float = 1.0
+    epochs: int = 1
+    minibatch_size: int = 1_000_000
+    normalize_advantage: bool = False
+
+
 # -- trainer / logger / root -------------------------------------------------------------------
 @dataclass
 class TrainerConfig:
@@ -99,6 +152,8 @@ class TrainerConfig:
     checkpoint_every_frames: int = 50_000
     save_buffer: bool = True              # periodic/interrupt checkpoints keep the replay buffer (resume needs it)
     keep_buffer_at_end: bool = False      # a finished run drops it (gigabytes); resuming it refills a fresh one
+    # extra final evaluations: name -> {episodes: n, task: {task overrides}} (e.g. the seed's fixed test)
+    scenarios: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _check(self.total_frames > 0, f"trainer.total_frames must be > 0 (got {self.total_frames}); set a positive budget")
@@ -108,6 +163,19 @@ class TrainerConfig:
         _check(self.checkpoint_every_frames > 0, "trainer.checkpoint_every_frames must be > 0")
         _check(self.eval_every_frames > 0 and self.eval_episodes > 0 and self.final_eval_episodes > 0,
                "trainer: eval_every_frames, eval_episodes and final_eval_episodes must be > 0")
+
+
+@dataclass
+class OnPolicyTrainerConfig(TrainerConfig):
+    """A2C/PPO: ``frames_per_batch / num_envs`` steps per env per batch, then the batch is spent."""
+    name: str = "onpolicy"
+    total_frames: int = 2_000_000
+    num_envs: int = 64
+    frames_per_batch: int = 8192
+    eval_every_frames: int = 200_000
+    eval_episodes: int = 100
+    checkpoint_every_frames: int = 500_000
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
 
 
 @dataclass
@@ -146,11 +214,11 @@ class RootConfig:
 
 
 SCHEMAS = {
-    "sim": {"arm2d": Arm2DSimConfig, "underwater": UnderwaterSimConfig},
+    "sim": {"arm2d": Arm2DSimConfig, "underwater": UnderwaterSimConfig, "fossen": FossenSimConfig},
     "task": {"arm_reach": ArmReachTaskConfig, "underwater_waypoint": WaypointTaskConfig},
     "perception": {"none": NoPerceptionConfig},
-    "algo": {"dqn": DQNConfig},
-    "trainer": {"offpolicy": TrainerConfig},
+    "algo": {"dqn": DQNConfig, "ppo": ActorCriticConfig, "a2c": A2CConfig},
+    "trainer": {"offpolicy": TrainerConfig, "onpolicy": OnPolicyTrainerConfig},
     "logger": {"mcap": LoggerConfig},
 }
 

@@ -19,8 +19,9 @@ class DQN:
 
     kind = "offpolicy"
 
-    def __init__(self, cfg, env, obs_key: str = "pixels"):
-        self.cfg, self.obs_key = cfg, obs_key
+    def __init__(self, cfg, env):
+        self.cfg = cfg
+        self.obs_key = obs_key = env.obs_key
         obs_shape = tuple(env.observation_spec[obs_key].shape[1:])
         n_actions = int(env.action_spec.space.n)
         self.qnet = build_q_network(cfg.network, obs_shape, n_actions, cfg.dueling, cfg.bf16, cfg.channels_last)

@@ -96,6 +96,7 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
     import uwrl.config as config
     from uwrl.registry import ALGOS
     from uwrl.train.offpolicy import train_offpolicy
+    from uwrl.train.onpolicy import train_onpolicy
     from uwrl.train.run import Run, seed_everything
 
     state = None
@@ -114,7 +115,10 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
     torch.set_num_threads(cfg.threads)
     seed_everything(cfg.seed)
     algo_cls = ALGOS.get(cfg.algo.name)
-    trainers = {"offpolicy": train_offpolicy}
+    if cfg.trainer.name != algo_cls.kind:
+        raise ValueError(f"algo {cfg.algo.name} is {algo_cls.kind}, not trained by trainer={cfg.trainer.name} "
+                         f"(fix: trainer={algo_cls.kind})")
+    trainers = {"offpolicy": train_offpolicy, "onpolicy": train_onpolicy}
     with Run(run_dir, cfg, resume=state is not None) as run:
         final = trainers[algo_cls.kind](cfg, run, state)
     (run_dir / "status.json").write_text(json.dumps({"status": "ok"}))
@@ -142,6 +146,8 @@ def hydra_main(cfg: DictConfig):
 
 def main() -> None:
     from hydra._internal.utils import get_args_parser
+
+    import uwrl.config  # noqa: F401  (registers the schemas, which --cfg/--help compose too)
 
     args = get_args_parser().parse_args()
     if not (args.cfg or args.help or args.hydra_help or args.info or args.shell_completion):

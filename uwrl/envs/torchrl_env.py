@@ -1,6 +1,9 @@
 """TorchRL face of any batched core (``reset(mask) -> obs``, ``step(a) -> obs, r, term, trunc,
 info``, Gymnasium spaces for one environment). Specs are derived from those spaces, so models
-sized from ``env.observation_spec`` / ``env.action_spec`` fit whatever task is plugged in."""
+sized from ``env.observation_spec`` / ``env.action_spec`` fit whatever task is plugged in.
+
+A ``Dict`` observation space (the core returning a dict of arrays, e.g. {"rgb", "depth"}) puts
+each of its keys at the top level of the observation Composite instead of ``obs_key``."""
 from __future__ import annotations
 
 import gymnasium as gym
@@ -12,6 +15,8 @@ from torchrl.envs import EnvBase
 
 
 def _spec_from_space(space: gym.Space, n: int):
+    if isinstance(space, gym.spaces.Dict):
+        return Composite({k: _spec_from_space(sub, n) for k, sub in space.spaces.items()}, shape=(n,))
     if isinstance(space, gym.spaces.Discrete):
         return Categorical(int(space.n), shape=(n,), dtype=torch.int64)
     if isinstance(space, gym.spaces.Box):
@@ -25,17 +30,20 @@ def _spec_from_space(space: gym.Space, n: int):
 
 
 class BatchedTorchEnv(EnvBase):
-    """``obs_key`` holds the observation; boolean info entries named in ``info_keys`` travel
-    beside it (e.g. ``success``) so collectors and evaluators can read them."""
+    """``obs_key`` (default: the core's ``obs_key``, else ``pixels``) holds the observation;
+    boolean info entries named in ``info_keys`` travel beside it (e.g. ``success``) so collectors and evaluators can read them."""
 
-    def __init__(self, core, obs_key: str = "pixels", info_keys: tuple[str, ...] = ("success",), device="cpu"):
+    def __init__(self, core, obs_key: str | None = None, info_keys: tuple[str, ...] = ("success",), device="cpu"):
         super().__init__(batch_size=torch.Size([core.n]), device=device)
+        obs_key = obs_key or getattr(core, "obs_key", "pixels")
         self.core, self.obs_key, self.info_keys = core, obs_key, tuple(info_keys)
         n = core.n
         extra = {k: Categorical(2, shape=(n, 1), dtype=torch.bool) for k in self.info_keys}
         if getattr(core, "pose_size", 0):   # world poses for recording travel with the data
             extra["pose"] = Unbounded(shape=(n, core.pose_size), dtype=torch.float32)
-        self.observation_spec = Composite({obs_key: _spec_from_space(core.observation_space, n), **extra}, shape=(n,))
+        obs_spec = _spec_from_space(core.observation_space, n)
+        obs = dict(obs_spec.items()) if isinstance(core.observation_space, gym.spaces.Dict) else {obs_key: obs_spec}
+        self.observation_spec = Composite({**obs, **extra}, shape=(n,))
         self.action_spec = _spec_from_space(core.action_space, n)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32)
         self.done_spec = Composite(
@@ -44,7 +52,10 @@ class BatchedTorchEnv(EnvBase):
 
     def _obs_td(self, obs, info) -> TensorDict:
         n = self.core.n
-        out = {self.obs_key: torch.from_numpy(np.ascontiguousarray(obs))}
+        if isinstance(obs, dict):
+            out = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in obs.items()}
+        else:
+            out = {self.obs_key: torch.from_numpy(np.ascontiguousarray(obs))}
         for k in self.info_keys:
             out[k] = torch.as_tensor(np.asarray(info.get(k, np.zeros(n, bool))).reshape(n, 1))
         if getattr(self.core, "pose_size", 0):

@@ -188,6 +188,7 @@ class WaypointBatch:
     """
 
     camera_topic = None   # state only: nothing to render
+    obs_key = "observation"
     pose_size = 10        # position NED (3), quaternion body->NED xyzw (4), waypoint NED (3)
 
     def __init__(self, num_envs: int, settings: WaypointSettings | None = None, seed: int = 0,
@@ -237,6 +238,14 @@ class WaypointBatch:
     @property
     def stage(self) -> dict:
         return {"beta": self.s.beta, "beta_max": self.s.beta_max}
+
+    @property
+    def success_radii(self) -> list[float]:
+        return list(self.s.success_radius)
+
+    @property
+    def control_period(self) -> float:
+        return self.s.control_period
 
     # -- sampling -----------------------------------------------------------------------------
     def _sample_waypoints(self, k: int) -> np.ndarray:

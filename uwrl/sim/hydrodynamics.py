@@ -351,3 +351,9 @@ class FossenModel:
         ext = None if tau_ext is None else self._as_batch(tau_ext, 6, "tau_ext")
         for _ in range(self.substeps):
             self._physics_step(f_cmd, ext)
+
+
+def make_fossen(sim_cfg) -> None:
+    """``sim=fossen``: state-only tasks step their own batched :class:`FossenModel` (the vehicle
+    file and rates are task settings), so the backend has nothing to build: None."""
+    return None

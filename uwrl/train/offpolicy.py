@@ -2,7 +2,6 @@
 periodic greedy evaluation on validation seeds, final evaluation on test seeds."""
 from __future__ import annotations
 
-import collections
 import sys
 import time
 
@@ -12,60 +11,8 @@ from tqdm import tqdm
 from torchrl.collectors import Collector
 
 from uwrl.build import make_algo, make_env
-from uwrl.train.evaluate import run_episodes
-from uwrl.train.run import Interrupted, Run, print_table
-
-
-class EpisodeTracker:
-    """Returns/successes of finished training episodes, and env 0's episodes for recording."""
-
-    def __init__(self, n: int, record_fraction: float, seed: int):
-        self.ret = np.zeros(n)
-        self.success = np.zeros(n, bool)
-        self.recent = collections.deque(maxlen=100)
-        self.fraction = record_fraction
-        self.rng = np.random.default_rng(seed + 7919)
-        self.current = self._new()
-
-    def _new(self):
-        return {"frames": [], "pose": [], "action": [], "reward": [], "done": [], "q": []} \
-            if self.rng.random() < self.fraction else None
-
-    def add(self, batch) -> list[dict]:
-        """Consume a collected batch [envs, T]; returns env 0's finished recorded episodes."""
-        reward = batch["next", "reward"][..., 0].numpy()
-        done = batch["next", "done"][..., 0].numpy()
-        succ = batch["next", "success"][..., 0].numpy()
-        finished = []
-        for t in range(reward.shape[1]):
-            self.ret += reward[:, t]
-            self.success |= succ[:, t]
-            for i in np.flatnonzero(done[:, t]):
-                self.recent.append((self.ret[i], self.success[i]))
-            ep = self.current
-            if ep is not None:
-                ep["frames"].append(batch["pixels"][0, t, -1].numpy())
-                ep["pose"].append(batch["pose"][0, t].numpy())
-                ep["action"].append(int(batch["action"][0, t]))
-                ep["reward"].append(float(reward[0, t]))
-                ep["done"].append(bool(done[0, t]))
-                ep["q"].append(batch["action_value"][0, t].numpy() if "action_value" in batch.keys() else None)
-            if done[0, t]:
-                if ep is not None:
-                    ep["frames"].append(batch["next", "pixels"][0, t, -1].numpy())
-                    ep["pose"].append(batch["next", "pose"][0, t].numpy())
-                    ep.update(ret=float(self.ret[0]), success=bool(self.success[0]))
-                    finished.append(ep)
-                self.current = self._new()
-            self.ret[done[:, t]] = 0
-            self.success[done[:, t]] = False
-        return finished
-
-    def stats(self) -> dict[str, float]:
-        if not self.recent:
-            return {}
-        r = np.array(self.recent, dtype=float)
-        return {"train/episode_return": float(r[:, 0].mean()), "train/success_rate": float(r[:, 1].mean())}
+from uwrl.train.loop import EpisodeTracker, evaluate_into, finish, interrupted
+from uwrl.train.run import Interrupted, Run
 
 
 def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
@@ -85,17 +32,9 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
                 algo.buffer.loads(bdir)
             else:
                 print(f"uwrl: {bdir} missing (the run had finished); resuming with an empty replay buffer", file=sys.stderr)
-        tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed)
         camera_topic, pose_topics = core.camera_topic, core.pose_topics
+        tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed, env.obs_key, camera_topic is not None)
         settings = core.describe()
-
-        def evaluate(split: str, n: int) -> dict[str, float]:
-            keep = n if cfg.logger.eval_episodes_per_eval < 0 else min(n, cfg.logger.eval_episodes_per_eval)
-            out = run_episodes(cfg, algo.act_greedy, n, split, keep=keep)
-            for ep in out["episodes"]:
-                if not run.record_episode("eval", ep, frames, out["camera_topic"], out["pose_topics"]):
-                    break
-            return {f"eval/{k}": v for k, v in out["metrics"].items()}
 
         def checkpoint(with_buffer: bool = True):
             run.save({"algo": algo.state_dict(), "frames": frames, "env_rng": core.rng.bit_generator.state},
@@ -113,7 +52,7 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
         t_fps, f_fps = time.perf_counter(), frames
         if remaining > 0:
             collector = Collector(env, algo.policy, frames_per_batch=T.frames_per_batch, total_frames=remaining,
-                                  init_random_frames=max(0, A.learning_starts - frames))
+                                  init_random_frames=max(0, A.learning_starts - frames), auto_register_policy_transforms=False)
             for batch in collector:
                 n = batch.numel()
                 frames += n
@@ -137,7 +76,7 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
                     next_log += log_every
                     bar.set_postfix(fps=f"{fps:.0f}", eps=f"{algo.epsilon:.2f}", eval_success=f"{last_eval:.2f}", refresh=False)
                 if frames >= next_eval:
-                    m = evaluate("val", T.eval_episodes)
+                    m = evaluate_into(cfg, run, algo.act_greedy, "val", T.eval_episodes, frames)
                     run.log(frames, m)
                     last_eval = m["eval/success_rate"]
                     next_eval += T.eval_every_frames
@@ -149,28 +88,8 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
             collector.shutdown()
             collector = None
         bar.close()
-        final = evaluate("test", T.final_eval_episodes)
-        checkpoint(with_buffer=False)      # after the test episodes, so their ids are not reused
-        if not T.keep_buffer_at_end:
-            run.drop_buffer()
-        final.update({"eval/split": "test", "eval/episodes": T.final_eval_episodes})
-        run.log(frames, {k.replace("eval/", "test/"): v for k, v in final.items() if isinstance(v, float)}, curve=False)
-        run.finish(final, settings)
-        print_table(f"{cfg.exp_name}: final greedy evaluation ({T.final_eval_episodes} test episodes, "
-                    f"{frames} frames, {run.wall / 60:.1f} min)", final, settings)
-        print(f"run directory: {run.dir}")
-        return final
+        return finish(cfg, run, algo.act_greedy, frames, settings, lambda: checkpoint(with_buffer=False),
+                      drop_buffer=not T.keep_buffer_at_end)
     except Interrupted as e:
-        if "bar" in locals():
-            bar.close()
-        if collector is not None:
-            collector.shutdown()
-        if "algo" not in locals():
-            run.close()
-            print(f"uwrl: {e} during set-up; nothing to checkpoint yet", file=sys.stderr)
-            raise SystemExit(128 + e.signum)
-        checkpoint(T.save_buffer)
-        run.close()
-        print(f"uwrl: {e} at {frames} frames; checkpoint saved, recording closed. "
-              f"Continue with: make train ARGS=\"resume={run.dir}\"", file=sys.stderr)
-        raise SystemExit(128 + e.signum)
+        interrupted(e, run, frames, (lambda: checkpoint(T.save_buffer)) if "checkpoint" in locals() else None,
+                    locals().get("bar"), collector)

@@ -169,8 +169,9 @@ class Run:
         rec = self.recorder
         if rec is None:
             return False
-        images = ep["frames"]
-        approx = sum(im.size for im in images) // 3 + 200 * len(images)
+        images = ep["frames"] if camera_topic else []
+        n_steps = len(ep["pose"])      # states s_0 .. s_T (images, when there are any, likewise)
+        approx = sum(im.size for im in images) // 3 + 200 * n_steps
         if not rec.has_room(approx):
             return False
         eid = self.episode_id
@@ -178,12 +179,13 @@ class Run:
         enc = None if self.cfg.logger.image_encoding == "raw" else self.cfg.logger.image_encoding
         dt = 1_000_000  # 1 ms per step on the log clock; episodes never overlap in log time
         t = max(time.time_ns(), self._log_end + dt)
-        self._log_end = t + (len(images) + 1) * dt
+        self._log_end = t + (n_steps + 1) * dt
         rec.begin_episode(eid, kind, {"frames": frames, **{k: ep[k] for k in ("seed_split", "index") if k in ep}},
                           log_time_ns=t)
-        for s, img in enumerate(images):
+        for s in range(n_steps):
             ts = t + (s + 1) * dt
-            rec.image(camera_topic, ts, img, frame_id="camera", encoding=enc)
+            if images:
+                rec.image(camera_topic, ts, images[s], frame_id="camera", encoding=enc)
             for topic, pts in pose_topics(ep["pose"][s]).items():
                 if len(pts) == 1:
                     rec.pose(topic, ts, pts[0], (0, 0, 0, 1))

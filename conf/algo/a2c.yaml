@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/a2c@_here_
+  - _self_

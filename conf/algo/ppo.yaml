@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/ppo@_here_
+  - _self_

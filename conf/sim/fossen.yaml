@@ -1,0 +1,3 @@
+defaults:
+  - /schema/sim/fossen@_here_
+  - _self_

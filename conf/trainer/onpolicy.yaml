@@ -1,0 +1,3 @@
+defaults:
+  - /schema/trainer/onpolicy@_here_
+  - _self_

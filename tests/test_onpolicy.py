@@ -1,0 +1,83 @@
+"""A2C / PPO and the on-policy trainer: mean-action evaluation, the curriculum in the loop,
+resume, trajectory metrics, and (slow) that PPO actually learns the waypoint task."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import compose_cfg
+from uwrl.build import make_algo, make_env
+from uwrl.cli.common import CONF_DIR
+from uwrl.train.evaluate import run_episodes
+
+
+def _cfg(exp="auv_waypoint_ppo", extra=()):
+    return compose_cfg([f"exp={exp}", "threads=1", *extra])
+
+
+@pytest.mark.parametrize("exp", ["auv_waypoint_ppo", "auv_waypoint_a2c"])
+def test_policy_is_sized_from_specs_and_acts_inside_the_bounds(exp):
+    cfg = _cfg(exp)
+    env = make_env(cfg, 8, seed=0)
+    algo = make_algo(cfg, env)
+    td = algo.policy(env.reset())
+    a = td["action"]
+    assert a.shape == (8, 5) and torch.isfinite(td["sample_log_prob"] if "sample_log_prob" in td.keys() else td["action_log_prob"]).all()
+    assert a.abs().max() <= 1.0
+    obs = td["observation"]
+    m1, _ = algo.act_mean(obs)
+    m2, _ = algo.act_mean(obs)
+    assert torch.equal(m1, m2) and m1.abs().max() < 1.0          # deterministic, strictly inside (tanh)
+    loc = algo.policy.module[0].module(obs)[0]
+    assert torch.allclose(m1, torch.tanh(loc), atol=1e-6)                  # bounds are [-1, 1]: the mean is tanh(loc)
+
+
+def test_trajectory_metrics_match_a_hand_computation():
+    """Zero thrust toward a waypoint 5 cm ahead: it is inside both radii after the first step,
+    and the path length is what the positions say."""
+    cfg = _cfg(extra=["task.waypoint_mode=fixed", "task.waypoint=[0.05,0.0,0.0]", "task.max_steps=20"])
+    zero = lambda obs: (torch.zeros(obs.shape[0], 5), None)  # noqa: E731
+    m = run_episodes(cfg, zero, 3, "test", keep=1)
+    met, ep = m["metrics"], m["episodes"][0]
+    assert met["time_to_10cm"] == pytest.approx(0.1) and met["arrived_10cm_rate"] == 1.0
+    pos = np.array([p[:3] for p in ep["pose"]], np.float64)
+    assert met["path_length"] == pytest.approx(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum(), rel=1e-5)
+    assert met["final_distance"] == pytest.approx(np.linalg.norm(ep["pose"][-1][7:10] - pos[-1]), rel=1e-5)
+    assert met["mean_length"] == 20 and met["success_rate"] == 1.0
+
+
+def test_curriculum_advances_in_the_loop_and_survives_resume(train_tiny):
+    stages = "[64,64,64,64,64,64,64]"
+    _, d = train_tiny("auv_waypoint_ppo", extra=[f"trainer.curriculum.stage_frames={stages}", "trainer.total_frames=192"])
+    h = json.loads((d / "history.json").read_text())
+    seen = [(r["frames"], r["train/stage"], r["train/stage_beta"]) for r in h if "train/stage" in r]
+    assert seen[-1][1] == 3.0 and seen[-1][2] == 1.00            # 192 frames / 64 = stage index 3: beta 1.00 m
+    assert all(b2 <= b1 for (_, _, b1), (_, _, b2) in zip(seen, seen[1:]))
+    train_tiny("auv_waypoint_ppo", extra=[f"trainer.curriculum.stage_frames={stages}",
+                                          "trainer.total_frames=384", f"resume={d}"])
+    h2 = json.loads((d / "history.json").read_text())    # the run continues in its own directory
+    last = [r for r in h2 if "train/stage" in r][-1]
+    assert last["frames"] >= 384 and last["train/stage"] == 6.0 and last["train/stage_beta"] == 0.10  # past the seed: 10 cm
+
+
+def test_an_algorithm_with_the_wrong_trainer_fails_in_one_line(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "uwrl.cli.train", "sim=fossen", "task=underwater_waypoint", "algo=ppo", "trainer=offpolicy",
+                        "logger.progress=false", f"hydra.run.dir={tmp_path}"], cwd=CONF_DIR.parent,
+                       capture_output=True, text=True, timeout=120)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "Warning" not in ln and "return super" not in ln]
+    assert r.returncode == 1 and len(lines) == 1 and "trainer=onpolicy" in lines[0], r.stderr[-800:]
+
+
+@pytest.mark.slow
+def test_ppo_learns_to_approach_the_seed_waypoint(train_tiny):
+    """300 k frames without curriculum: the mean action ends well closer to (2, 2, 0) than the
+    2.83 m it started from, on random test waypoints too."""
+    final, _ = train_tiny("auv_waypoint_ppo", extra=[
+        "trainer.total_frames=300000", "trainer.num_envs=64", "trainer.frames_per_batch=8192",
+        "algo.minibatch_size=4096", "trainer.curriculum.enabled=false", "trainer.eval_every_frames=100000",
+        "trainer.final_eval_episodes=100", "task.beta=0.5", "task.beta_max=3.0"])
+    assert final["scenario/seed_test/final_distance"] < 1.0
+    assert final["eval/final_distance"] < 1.2

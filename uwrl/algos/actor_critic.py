@@ -1,0 +1,127 @@
+"""A2C and PPO on TorchRL for continuous actions: a tanh-squashed Gaussian policy and a value
+network, both MLPs sized from the env's specs; GAE advantages over a batch collected from
+many environments in parallel; the on-policy trainer (uwrl.train.onpolicy) drives them.
+
+The two differ only in the loss and in how often one batch is reused:
+A2C (the seed-004 algorithm, SB3's defaults: short rollouts, one pass, RMSprop) and PPO
+(clipped surrogate, several epochs of minibatches, Adam). Evaluation uses the mean action,
+``tanh(loc)`` scaled to the action bounds (the squashed mean of the Gaussian).
+"""
+from __future__ import annotations
+
+import torch
+from tensordict.nn import AddStateIndependentNormalScale, NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import A2CLoss, ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from uwrl.registry import ALGOS
+
+_ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+
+
+class ActorCritic:
+    """Policy, value network, GAE and optimiser; ``loss`` is set by the subclass."""
+
+    kind = "onpolicy"
+
+    def __init__(self, cfg, env):
+        self.cfg = cfg
+        self.obs_key = obs_key = env.obs_key
+        obs_dim = int(env.observation_spec[obs_key].shape[-1])
+        spec = env.action_spec[0] if env.batch_size else env.action_spec
+        act_dim = int(spec.shape[-1])
+        self.low, self.high = spec.space.low.clone(), spec.space.high.clone()
+        act = _ACTIVATIONS[cfg.activation]
+        hidden = list(cfg.hidden)
+        if cfg.state_independent_std:   # SB3's and the PPO papers' choice: one learned log-std per action
+            head = nn.Sequential(MLP(in_features=obs_dim, out_features=act_dim, num_cells=hidden, activation_class=act),
+                                 AddStateIndependentNormalScale(act_dim, init_value=cfg.init_log_std))
+        else:
+            head = nn.Sequential(MLP(in_features=obs_dim, out_features=2 * act_dim, num_cells=hidden, activation_class=act),
+                                 NormalParamExtractor())
+        self.policy = ProbabilisticActor(
+            TensorDictModule(head, in_keys=[obs_key], out_keys=["loc", "scale"]),
+            in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
+            distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
+            return_log_prob=True)
+        self.value = ValueOperator(MLP(in_features=obs_dim, out_features=1, num_cells=hidden, activation_class=act),
+                                   in_keys=[obs_key])
+        self._init_weights()
+        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.value, average_gae=False)
+        self.loss = self.make_loss()
+        self.loss.set_keys(terminated="terminated", done="done")
+        params = list(self.policy.parameters()) + list(self.value.parameters())
+        self.optim = (torch.optim.RMSprop(params, lr=cfg.lr, alpha=0.99, eps=1e-5) if cfg.optimizer == "rmsprop"
+                      else torch.optim.Adam(params, lr=cfg.lr, eps=1e-5))
+        self.updates = 0
+
+    def _init_weights(self) -> None:
+        """Orthogonal init, small policy output (near-zero mean action at the start): CleanRL/SB3."""
+        for net, out_gain in ((self.policy, 0.01), (self.value, 1.0)):
+            linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
+            for i, m in enumerate(linears):
+                nn.init.orthogonal_(m.weight, gain=out_gain if i == len(linears) - 1 else 2 ** 0.5)
+                nn.init.zeros_(m.bias)
+
+    def make_loss(self):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def set_lr(self, lr: float) -> None:
+        for g in self.optim.param_groups:
+            g["lr"] = lr
+
+    @torch.no_grad()
+    def advantages(self, batch) -> None:
+        """GAE over a [envs, time] batch, in place (``advantage``, ``value_target``)."""
+        self.gae(batch)
+
+    def update(self, minibatch) -> dict[str, float]:
+        out = self.loss(minibatch)
+        loss = sum(v for k, v in out.items() if k.startswith("loss_"))
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"{self.cfg.name} loss became {loss.item()} at update {self.updates}; "
+                                     "lower algo.lr or algo.reward_scale")
+        self.optim.zero_grad(set_to_none=True)
+        loss.backward()
+        grad = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm, foreach=True)
+        self.optim.step()
+        self.updates += 1
+        row = {f"train/{k}": float(v) for k, v in out.items() if k.startswith("loss_") or k in ("entropy", "clip_fraction", "kl_approx")}
+        row["train/grad_norm"] = float(grad)
+        return row
+
+    @torch.no_grad()
+    def act_mean(self, obs: torch.Tensor) -> tuple[torch.Tensor, None]:
+        """The mean action: tanh(loc) mapped to the action bounds (no sampling)."""
+        loc, _ = self.policy.module[0].module(obs.float())
+        return self.low + (torch.tanh(loc) + 1) * 0.5 * (self.high - self.low), None
+
+    act_greedy = act_mean   # the evaluator's name for "the policy without exploration"
+
+    def state_dict(self) -> dict:
+        return {"policy": self.policy.state_dict(), "value": self.value.state_dict(),
+                "optim": self.optim.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, sd: dict) -> None:
+        self.policy.load_state_dict(sd["policy"])
+        self.value.load_state_dict(sd["value"])
+        self.optim.load_state_dict(sd["optim"])
+        self.updates = sd["updates"]
+
+
+@ALGOS.register("ppo")
+class PPO(ActorCritic):
+    def make_loss(self):
+        c = self.cfg
+        return ClipPPOLoss(self.policy, self.value, clip_epsilon=c.clip_epsilon, entropy_coeff=c.entropy_coeff,
+                           critic_coeff=c.critic_coeff, loss_critic_type="l2", normalize_advantage=c.normalize_advantage)
+
+
+@ALGOS.register("a2c")
+class A2C(ActorCritic):
+    def make_loss(self):
+        c = self.cfg
+        return A2CLoss(self.policy, self.value, entropy_coeff=c.entropy_coeff, critic_coeff=c.critic_coeff,
+                       loss_critic_type="l2")

@@ -1,0 +1,116 @@
+"""What every trainer's loop shares: training-episode bookkeeping, evaluation into the run's
+recording, the final test evaluation and the interrupt path. The trainers (offpolicy,
+onpolicy) keep only what differs: how a batch becomes gradient steps."""
+from __future__ import annotations
+
+import collections
+import sys
+
+import numpy as np
+
+from uwrl.train.evaluate import run_episodes
+from uwrl.train.run import Run, print_table
+
+
+class EpisodeTracker:
+    """Returns/successes of finished training episodes, and env 0's episodes for recording."""
+
+    def __init__(self, n: int, record_fraction: float, seed: int, obs_key: str, camera: bool):
+        self.ret = np.zeros(n)
+        self.success = np.zeros(n, bool)
+        self.recent = collections.deque(maxlen=100)
+        self.fraction, self.obs_key, self.camera = record_fraction, obs_key, camera
+        self.rng = np.random.default_rng(seed + 7919)
+        self.current = self._new()
+
+    def _new(self):
+        return {"frames": [], "pose": [], "action": [], "reward": [], "done": [], "q": []} \
+            if self.rng.random() < self.fraction else None
+
+    def add(self, batch) -> list[dict]:
+        """Consume a collected batch [envs, T] (rewards unscaled); returns env 0's finished recorded episodes."""
+        reward = batch["next", "reward"][..., 0].numpy()
+        done = batch["next", "done"][..., 0].numpy()
+        succ = batch["next", "success"][..., 0].numpy()
+        has_q = "action_value" in batch.keys()
+        finished = []
+        for t in range(reward.shape[1]):
+            self.ret += reward[:, t]
+            self.success |= succ[:, t]
+            for i in np.flatnonzero(done[:, t]):
+                self.recent.append((self.ret[i], self.success[i]))
+            ep = self.current
+            if ep is not None:
+                if self.camera:
+                    ep["frames"].append(batch[self.obs_key][0, t, -1].numpy())
+                ep["pose"].append(batch["pose"][0, t].numpy())
+                ep["action"].append(batch["action"][0, t].tolist())
+                ep["reward"].append(float(reward[0, t]))
+                ep["done"].append(bool(done[0, t]))
+                ep["q"].append(batch["action_value"][0, t].numpy() if has_q else None)
+            if done[0, t]:
+                if ep is not None:
+                    if self.camera:
+                        ep["frames"].append(batch["next", self.obs_key][0, t, -1].numpy())
+                    ep["pose"].append(batch["next", "pose"][0, t].numpy())
+                    ep.update(ret=float(self.ret[0]), success=bool(self.success[0]))
+                    finished.append(ep)
+                self.current = self._new()
+            self.ret[done[:, t]] = 0
+            self.success[done[:, t]] = False
+        return finished
+
+    def stats(self) -> dict[str, float]:
+        if not self.recent:
+            return {}
+        r = np.array(self.recent, dtype=float)
+        return {"train/episode_return": float(r[:, 0].mean()), "train/success_rate": float(r[:, 1].mean())}
+
+
+def evaluate_into(cfg, run: Run, act, split: str, n: int, frames: int, prefix: str = "eval",
+                  task_overrides: dict | None = None) -> dict[str, float]:
+    """Evaluate ``act`` on ``n`` episodes of ``split``; record them (within the budget); return
+    ``{prefix}/<metric>``."""
+    keep = n if cfg.logger.eval_episodes_per_eval < 0 else min(n, cfg.logger.eval_episodes_per_eval)
+    out = run_episodes(cfg, act, n, split, keep=keep, task_overrides=task_overrides)
+    for ep in out["episodes"]:
+        if not run.record_episode("eval", ep, frames, out["camera_topic"], out["pose_topics"]):
+            break
+    return {f"{prefix}/{k}": v for k, v in out["metrics"].items()}
+
+
+def finish(cfg, run: Run, act, frames: int, settings: dict, checkpoint, drop_buffer: bool) -> dict:
+    """Final evaluation on the test seeds (and every configured scenario), last checkpoint,
+    metrics.json, curves and the table."""
+    T = cfg.trainer
+    final = evaluate_into(cfg, run, act, "test", T.final_eval_episodes, frames)
+    for name, sc in (getattr(T, "scenarios", None) or {}).items():
+        final.update(evaluate_into(cfg, run, act, "test", int(sc.get("episodes", 1)), frames,
+                                   prefix=f"scenario/{name}", task_overrides=dict(sc.get("task", {}))))
+    checkpoint()                       # after the test episodes, so their ids are not reused
+    if drop_buffer:
+        run.drop_buffer()
+    final.update({"eval/split": "test", "eval/episodes": T.final_eval_episodes})
+    run.log(frames, {k.replace("eval/", "test/"): v for k, v in final.items() if isinstance(v, float)}, curve=False)
+    run.finish(final, settings)
+    print_table(f"{cfg.exp_name}: final evaluation without exploration ({T.final_eval_episodes} test episodes, "
+                f"{frames} frames, {run.wall / 60:.1f} min)", final, settings)
+    print(f"run directory: {run.dir}")
+    return final
+
+
+def interrupted(e, run: Run, frames: int, checkpoint=None, bar=None, collector=None) -> None:
+    """Checkpoint (when there is something to save), close the recording, one line, exit 128+sig."""
+    if bar is not None:
+        bar.close()
+    if collector is not None:
+        collector.shutdown()
+    if checkpoint is None:
+        run.close()
+        print(f"uwrl: {e} during set-up; nothing to checkpoint yet", file=sys.stderr)
+        raise SystemExit(128 + e.signum)
+    checkpoint()
+    run.close()
+    print(f"uwrl: {e} at {frames} frames; checkpoint saved, recording closed. "
+          f"Continue with: make train ARGS=\"resume={run.dir}\"", file=sys.stderr)
+    raise SystemExit(128 + e.signum)
