@@ -13,7 +13,7 @@ TINY = ["trainer.total_frames=256", "trainer.num_envs=4", "trainer.frames_per_ba
         "logger.progress=false", "threads=1"]
 # and per algorithm (keys only some algorithms have)
 TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000"], "ppo": ["algo.minibatch_size=16"],
-             "a2c": []}
+             "a2c": [], "policy_search": []}
 
 
 def compose_cfg(overrides=()):

@@ -81,3 +81,51 @@ def test_ppo_learns_to_approach_the_seed_waypoint(train_tiny):
         "trainer.final_eval_episodes=100", "task.beta=0.5", "task.beta_max=3.0"])
     assert final["scenario/seed_test/final_distance"] < 1.0
     assert final["eval/final_distance"] < 1.2
+
+
+def test_policy_search_follows_the_seed_update_rule_by_hand():
+    """Two steps of z <- beta z + grad log mu, theta <- theta + alpha r z, checked against
+    autograd on each env separately; an ended episode clears its trace."""
+    import copy
+
+    from tensordict import TensorDict
+
+    cfg = _cfg("auv_waypoint_policy_search", ["algo.lr=0.01", "algo.trace_decay=0.5", "algo.sigma=0.4"])
+    env = make_env(cfg, 2, seed=0)
+    algo = make_algo(cfg, env)
+    g = torch.Generator().manual_seed(0)
+    obs, u = torch.randn(2, 2, 12, generator=g), torch.randn(2, 2, 5, generator=g)
+    r = torch.tensor([[1.0, -2.0], [0.5, 3.0]])
+    done = torch.tensor([[True, False], [False, False]])
+    batch = TensorDict({"observation": obs, "pre_squash": u, "action": torch.tanh(u),
+                        "next": {"reward": r[..., None], "done": done[..., None]}}, batch_size=[2, 2])
+    theta = torch.nn.utils.parameters_to_vector(algo.net.parameters()).detach().clone()
+
+    ref = copy.deepcopy(algo.net)                 # the reference computation works on a copy
+
+    def grad_log_mu(th, s, uu):
+        torch.nn.utils.vector_to_parameters(th, ref.parameters())
+        logp = -0.5 * (((uu - ref(s)) / 0.4) ** 2).sum()
+        return torch.cat([x.reshape(-1) for x in torch.autograd.grad(logp, list(ref.parameters()))])
+
+    z = torch.zeros(2, theta.numel())
+    th = theta.clone()
+    for t in range(2):
+        gs = torch.stack([grad_log_mu(th, obs[i, t], u[i, t]) for i in range(2)])
+        z = 0.5 * z + gs
+        th = th + 0.01 * (r[:, t, None] * z).mean(0)
+        z[done[:, t]] = 0
+    algo.learn(batch)
+    got = torch.nn.utils.parameters_to_vector(algo.net.parameters())
+    assert torch.allclose(got, th, atol=1e-6) and not torch.allclose(got, theta)
+    assert torch.allclose(algo.trace[0], z[0]) and algo.trace[0].abs().sum() > 0   # env 0's trace restarted at t=0
+
+
+def test_bound_exit_truncates_when_asked():
+    from uwrl.envs.underwater_waypoint import WaypointBatch, WaypointSettings
+
+    for mode, term in (("terminate", True), ("truncate", False)):
+        core = WaypointBatch(1, WaypointSettings(waypoint_mode="fixed", waypoint=(2.0, 2.0, 0.0), bound=3.0, bound_exit=mode))
+        core.reset(start=(-1.5, -1.5, 0.0, 0.0, 0.0, 0.0))     # 4.9 m from the waypoint: out on the first step
+        _, _, te, tr, _ = core.step(np.zeros((1, 5)))
+        assert bool(te[0]) is term and bool(tr[0]) is not term

@@ -139,6 +139,27 @@ class A2CConfig(ActorCriticConfig):
     normalize_advantage: bool = False
 
 
+@dataclass
+class PolicySearchConfig:
+    """The seed's direct policy search (uwrl.algos.policy_search): a shallow net, one update per step."""
+    name: str = "policy_search"
+    hidden: int = 16                      # one hidden layer (the seed's "shallow neural network")
+    activation: str = "tanh"
+    sigma: float = 0.3                    # exploration std of the pre-squash Gaussian
+    lr: float = 1e-3                      # alpha
+    lr_schedule: str = "constant"         # constant | linear
+    trace_decay: float = 0.95             # beta in [0, 1)
+    max_step_norm: float = 0.0            # > 0 caps each parameter step (0 = the seed's plain rule)
+    reward_scale: float = 0.1
+
+    def __post_init__(self) -> None:
+        _check(self.hidden > 0 and self.sigma > 0 and self.lr > 0, "algo: hidden, sigma and lr must be > 0")
+        _check(0 <= self.trace_decay < 1, f"algo.trace_decay must be in [0, 1) (got {self.trace_decay})")
+        _check(self.activation in ("tanh", "relu", "elu"), f"algo.activation must be tanh, relu or elu (got {self.activation})")
+        _check(self.lr_schedule in ("constant", "linear"), f"algo.lr_schedule must be constant or linear (got {self.lr_schedule})")
+        _check(self.reward_scale > 0 and self.max_step_norm >= 0, "algo: reward_scale must be > 0, max_step_norm >= 0")
+
+
 # -- trainer / logger / root -------------------------------------------------------------------
 @dataclass
 class TrainerConfig:
@@ -217,7 +238,8 @@ SCHEMAS = {
     "sim": {"arm2d": Arm2DSimConfig, "underwater": UnderwaterSimConfig, "fossen": FossenSimConfig},
     "task": {"arm_reach": ArmReachTaskConfig, "underwater_waypoint": WaypointTaskConfig},
     "perception": {"none": NoPerceptionConfig},
-    "algo": {"dqn": DQNConfig, "ppo": ActorCriticConfig, "a2c": A2CConfig},
+    "algo": {"dqn": DQNConfig, "ppo": ActorCriticConfig, "a2c": A2CConfig,
+             "policy_search": PolicySearchConfig},
     "trainer": {"offpolicy": TrainerConfig, "onpolicy": OnPolicyTrainerConfig},
     "logger": {"mcap": LoggerConfig},
 }

@@ -18,8 +18,6 @@ task:
   bound: 4.35
   waypoint_mode: random
   waypoint_radius: 3.0
-algo:
-  hidden: [64, 64]
 trainer:
   total_frames: 6000000
   num_envs: 16

@@ -1,7 +1,10 @@
 # @package _global_
 # Seed 004's AUV waypoint task (the same task settings as auv_waypoint_a2c) trained with uwrl's
 # PPO: the seed's six (beta, beta_max) stages at half a million frames each, then two stricter
-# stages past the seed's last one (beta 10 cm, then 5 cm), 5 M frames in all.
+# stages past the seed's last one (beta 10 cm, then 5 cm), 5 M frames in all. One change to the
+# task's episode logic, not its reward: a bound exit truncates instead of terminating, so leaving
+# is no escape from the -10 rewards of the strict stages (with the seed's termination PPO learned
+# to leave once beta_max < 2.5 m: final distance 0.42 m at stage 6, 2.6 m at stage 8).
 defaults:
   - /scenarios@trainer.scenarios: auv_waypoint_seed
   - override /sim: fossen
@@ -18,6 +21,7 @@ task:
   bound: 4.35
   waypoint_mode: random
   waypoint_radius: 3.0
+  bound_exit: truncate
 algo:
   hidden: [64, 64]
   epochs: 10

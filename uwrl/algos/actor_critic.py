@@ -18,7 +18,7 @@ from torchrl.objectives.value import GAE
 
 from uwrl.registry import ALGOS
 
-_ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 
 
 class ActorCritic:
@@ -33,7 +33,7 @@ class ActorCritic:
         spec = env.action_spec[0] if env.batch_size else env.action_spec
         act_dim = int(spec.shape[-1])
         self.low, self.high = spec.space.low.clone(), spec.space.high.clone()
-        act = _ACTIVATIONS[cfg.activation]
+        act = ACTIVATIONS[cfg.activation]
         hidden = list(cfg.hidden)
         if cfg.state_independent_std:   # SB3's and the PPO papers' choice: one learned log-std per action
             head = nn.Sequential(MLP(in_features=obs_dim, out_features=act_dim, num_cells=hidden, activation_class=act),
@@ -72,10 +72,17 @@ class ActorCritic:
         for g in self.optim.param_groups:
             g["lr"] = lr
 
-    @torch.no_grad()
-    def advantages(self, batch) -> None:
-        """GAE over a [envs, time] batch, in place (``advantage``, ``value_target``)."""
-        self.gae(batch)
+    def learn(self, batch) -> list[dict[str, float]]:
+        """Spend one collected [envs, time] batch: ``epochs`` passes of shuffled minibatches, the
+        GAE advantages recomputed with the latest critic before each pass (as PPO does)."""
+        rows = []
+        for _ in range(self.cfg.epochs):
+            with torch.no_grad():
+                self.gae(batch)
+            flat = batch.reshape(-1)
+            for idx in torch.randperm(flat.numel()).split(min(self.cfg.minibatch_size, flat.numel())):
+                rows.append(self.update(flat[idx]))
+        return rows
 
     def update(self, minibatch) -> dict[str, float]:
         out = self.loss(minibatch)

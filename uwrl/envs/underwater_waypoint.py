@@ -26,7 +26,10 @@ Reward (the seed, after its ref. [8]), d = |waypoint - position|::
 Termination: the episode ends (``terminated``) when the vehicle is farther than ``bound`` from
 the waypoint (``bound_from="goal"``, the seed: "if the goal displacement crossed this limit"
 the state was reset) or from the origin (``bound_from="origin"``). ``truncated`` at
-``max_steps``. Success is judged on the distance at the end of the episode: ``info["success"]``
+``max_steps``. With ``bound_exit="truncate"`` a bound exit ends the episode as ``truncated``
+instead: a value-based learner then bootstraps through it, so leaving the bound is no escape
+from the -10 rewards (with ``terminate`` it is, once the stages make most states negative:
+an agent learns to leave). Success is judged on the distance at the end of the episode: ``info["success"]``
 (tightest radius of ``success_radius``) and ``info["success_<r>cm"]`` (each radius) are true only
 on the step that ends an episode, with the final distance below the radius; ``info["distance"]``
 is the distance after every step (the final distance on the ending step).
@@ -92,6 +95,7 @@ class WaypointSettings:
     max_steps: int = 200              # truncation (20 s at the default period)
     bound: float = 4.35               # m; beyond it the episode terminates (the seed: 4.35 m throughout)
     bound_from: str = "goal"          # goal (the seed: goal displacement > bound) | origin
+    bound_exit: str = "terminate"     # terminate (the seed's reset) | truncate (not an escape; see above)
     beta: float = 2.00                # m, +10 inside (the current curriculum stage)
     beta_max: float = 4.35            # m, -10 beyond
     displacement_frame: str = "world"  # world (NED, the seed's "Cartesian") | body (FRD)
@@ -139,7 +143,8 @@ class WaypointSettings:
                        f"an integer number of physics steps (fix: e.g. physics_hz=20, control_period=0.1)")
         if not self.beta < self.beta_max:
             raise _err(f"need beta < beta_max (got beta={self.beta}, beta_max={self.beta_max}) (fix: e.g. beta=2.0, beta_max=4.35)")
-        for key, allowed in (("bound_from", ("goal", "origin")), ("displacement_frame", ("world", "body")),
+        for key, allowed in (("bound_from", ("goal", "origin")), ("bound_exit", ("terminate", "truncate")),
+                             ("displacement_frame", ("world", "body")),
                              ("waypoint_mode", ("random", "fixed"))):
             if getattr(self, key) not in allowed:
                 raise _err(f"{key} must be one of {', '.join(allowed)} (got {getattr(self, key)!r})")
@@ -347,8 +352,9 @@ class WaypointBatch:
         obs = self._observe()
         d = self.dist
         reward = waypoint_reward(d, self.s.beta, self.s.beta_max)
-        terminated = self._out_of_bound()
-        truncated = ~terminated & (self.steps >= self.s.max_steps)
+        out = self._out_of_bound()
+        terminated = out if self.s.bound_exit == "terminate" else np.zeros(self.n, bool)
+        truncated = ~terminated & (out | (self.steps >= self.s.max_steps))
         done = terminated | truncated
         info = {"distance": d.copy(), "pose": self.pose_vector()}
         radii = self.s.success_radius

@@ -75,12 +75,7 @@ def train_onpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
                 batch["next", "reward"] = batch["next", "reward"] * A.reward_scale
                 if A.lr_schedule == "linear":
                     algo.set_lr(A.lr * max(0.0, 1.0 - (frames - n) / T.total_frames))
-                for _ in range(A.epochs):   # PPO recomputes advantages each epoch with the new critic
-                    algo.advantages(batch)
-                    flat = batch.reshape(-1)
-                    mb = min(A.minibatch_size, flat.numel())
-                    for idx in torch.randperm(flat.numel()).split(mb):
-                        rows.append(algo.update(flat[idx]))
+                rows += algo.learn(batch)
                 if frames >= next_log:   # the mean of the updates since the last row
                     now = time.perf_counter()
                     fps = (frames - f_fps) / max(now - t_fps, 1e-9)

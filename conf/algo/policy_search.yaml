@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/policy_search@_here_
+  - _self_
