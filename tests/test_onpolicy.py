@@ -129,3 +129,29 @@ def test_bound_exit_truncates_when_asked():
         core.reset(start=(-1.5, -1.5, 0.0, 0.0, 0.0, 0.0))     # 4.9 m from the waypoint: out on the first step
         _, _, te, tr, _ = core.step(np.zeros((1, 5)))
         assert bool(te[0]) is term and bool(tr[0]) is not term
+
+
+def test_waypoint_run_records_path_thrusters_state_and_replays(train_tiny, tmp_path):
+    import os
+    import shutil
+
+    from uwrl.recording import RunReader
+    from uwrl.recording.replay import write_episode_rrd
+
+    _, d = train_tiny("auv_waypoint_ppo", extra=["logger.train_episode_fraction=1.0"])
+    reader = RunReader(d / "run.mcap")
+    ev = [e for e in reader.episodes() if e["kind"] == "eval"][0]
+    ep = reader.episode(ev["episode"])
+    t = ev["n_steps"]
+    assert ep["action"].shape == (t, 5) and np.abs(ep["action"]).max() <= 1      # thruster commands
+    assert ep["extra/state"].shape == (t, 12)                                     # the 12-d state per step
+    pos, wp = ep["/auv/position"], ep["/auv/waypoint"]
+    assert pos.shape[0] == t + 1 and np.allclose(wp[:, :3], wp[0, :3])            # s_0..s_T; a fixed waypoint
+    # the recorded state's goal displacement is the recorded waypoint minus the recorded position
+    assert np.allclose(ep["extra/state"][:, :3], wp[:-1, :3] - pos[:-1, :3], atol=1e-4)
+    counts = write_episode_rrd(d / "run.mcap", ev["episode"], tmp_path / "replay.rrd")
+    assert counts["/world/auv/position/path"] == t + 1 and counts["/metrics/state/0"] == t
+    assert counts["/metrics/action/4"] == t
+    rerun = shutil.which("rerun") or os.path.join(os.path.dirname(sys.executable), "rerun")
+    if os.path.exists(rerun):
+        assert subprocess.run([rerun, "rrd", "verify", str(tmp_path / "replay.rrd")], capture_output=True).returncode == 0

@@ -3,5 +3,6 @@ import gymnasium as _gym
 
 _gym.register(id="uwrl/ArmReach-v0", entry_point="uwrl.envs.arm_reach:ArmReachEnv")
 _gym.register(id="uwrl/UnderwaterWaypoint-v0", entry_point="uwrl.envs.underwater_waypoint:UnderwaterWaypointEnv")
+_gym.register(id="uwrl/UnderwaterObstacle-v0", entry_point="uwrl.envs.underwater_obstacle:UnderwaterObstacleEnv")
 
 __version__ = "0.1.0"

@@ -13,6 +13,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from uwrl.envs.arm_reach import ArmReachSettings
+from uwrl.envs.underwater_obstacle import ObstacleSettings
 from uwrl.envs.underwater_waypoint import WaypointSettings
 from uwrl.sim.arm2d import ArmGeometry
 from uwrl.sim.underwater import UnderwaterConfig
@@ -51,6 +52,11 @@ class ArmReachTaskConfig(ArmReachSettings):
 @dataclass
 class WaypointTaskConfig(WaypointSettings):
     name: str = "underwater_waypoint"
+
+
+@dataclass
+class ObstacleTaskConfig(ObstacleSettings):
+    name: str = "underwater_obstacle"
 
 
 @dataclass
@@ -236,7 +242,8 @@ class RootConfig:
 
 SCHEMAS = {
     "sim": {"arm2d": Arm2DSimConfig, "underwater": UnderwaterSimConfig, "fossen": FossenSimConfig},
-    "task": {"arm_reach": ArmReachTaskConfig, "underwater_waypoint": WaypointTaskConfig},
+    "task": {"arm_reach": ArmReachTaskConfig, "underwater_waypoint": WaypointTaskConfig,
+             "underwater_obstacle": ObstacleTaskConfig},
     "perception": {"none": NoPerceptionConfig},
     "algo": {"dqn": DQNConfig, "ppo": ActorCriticConfig, "a2c": A2CConfig,
              "policy_search": PolicySearchConfig},

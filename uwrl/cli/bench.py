@@ -3,7 +3,11 @@
 Rows (DESIGN.md §6): batched arm env frames/s for 1/16/256/1024 arms against the same env
 stepped one by one through Gymnasium; DQN training frames/s, uwrl against Stable-Baselines3
 on ``uwrl/ArmReach-v0`` with the same network, batch, buffer, target update and gradient steps
-per environment frame, in one run. Every row names its settings and the machine."""
+per environment frame, in one run; the underwater obstacle env (PyBullet + Fossen, one vehicle
+per process) steps/s without camera and with the camera at 416x128 and 84x84, one fresh render
+per control step, each against the bare ``getCameraImage`` call at the same size in the same
+run, and with 1 and 2 environments in parallel processes. Every row names its settings and the
+machine."""
 from __future__ import annotations
 
 import argparse
@@ -73,6 +77,111 @@ def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
         fps = _rate(step, n, min_s)
         rows.append({"bench": "arm env, batched", "arms": n, "frames_per_s": fps, "ratio_to_one_by_one": fps / one_by_one,
                      "settings": f"variant A, 84x84x4 uint8, render threads {threads}, resets included"})
+    return rows
+
+
+OPTICS_ON = {"forward_scatter": 0.3, "blur_sigma_px": 1.5, "noise_std": 0.02, "marine_snow": 40}
+
+
+def _obstacle_core(width: int, height: int, optics: dict | None = None, render: bool = True, seed: int = 0):
+    from uwrl.envs.underwater_obstacle import ObstacleBatch, ObstacleSettings
+
+    sim = {"camera": {"width": width, "height": height, "segmentation": False}, "optics": optics or {}}
+    core = ObstacleBatch(1, ObstacleSettings(observation="rgb"), sim=sim, seed=seed, render=render)
+    core.reset()
+    return core
+
+
+def _obstacle_stepper(core, rng):
+    def step():
+        _, _, term, trunc, _ = core.step(rng.integers(0, core.action_space.n, core.n))
+        done = term | trunc
+        if done.any():
+            core.reset(done)
+    return step
+
+
+def _bare_render(core):
+    """The bare PyBullet call at the env's camera size and present pose: the floor of a camera step."""
+    import pybullet as p
+
+    sim, cam = core.sims[0], core.camera
+    view = cam.view_matrix(sim.position, sim.quat).T.ravel().tolist()
+    proj, light, c = cam._proj_list, cam._light, sim.client
+
+    def render():
+        p.getCameraImage(cam.width, cam.height, view, proj, lightDirection=light, renderer=p.ER_TINY_RENDERER,
+                         flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=c)
+    return render
+
+
+def _obstacle_worker(args):
+    """One process: a 416x128 obstacle env stepped for ``min_s`` seconds after a shared start."""
+    barrier, min_s, seed = args
+    core = _obstacle_core(416, 128, seed=seed)
+    step = _obstacle_stepper(core, np.random.default_rng(seed))
+    for _ in range(10):
+        step()
+    barrier.wait()
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < min_s:
+        step()
+        n += 1
+    return n, time.perf_counter() - t0
+
+
+def _parallel_rate(procs: int, min_s: float) -> float:
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    keep = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    os.environ.update({k: "1" for k in keep})     # inherited by the spawned workers: one thread each
+    try:
+        with ctx.Manager() as manager, ctx.Pool(procs) as pool:
+            barrier = manager.Barrier(procs)
+            out = pool.map(_obstacle_worker, [(barrier, min_s, i) for i in range(procs)])
+    finally:
+        for k, v in keep.items():
+            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+    return sum(n / t for n, t in out)
+
+
+def bench_obstacle(min_s: float = 3.0) -> list[dict]:
+    """Obstacle env rows (DESIGN.md §6): steps/s without camera, with the camera at 416x128 and 84x84
+    against the bare getCameraImage rate at that size (optics' blur, noise and snow off; then on),
+    and 1 vs 2 parallel processes."""
+    from uwrl.envs.underwater_obstacle import ObstacleSettings
+
+    rng = np.random.default_rng(0)
+    rows = []
+    base = ObstacleSettings()
+    core = _obstacle_core(416, 128, render=False)
+    setting = (f"BlueROV2 Heavy, physics {core.cfg.physics_hz:g} Hz / control {core.cfg.control_hz:g} Hz, "
+               f"{base.action_mode} actions (random), default scene, resets included")
+    rows.append({"bench": "obstacle env, no camera", "steps_per_s": _rate(_obstacle_stepper(core, rng), 1, min_s),
+                 "settings": setting + "; physics + controller + collision check only"})
+    core.close()
+    for w, h in ((416, 128), (84, 84)):
+        core = _obstacle_core(w, h)
+        bare = _rate(_bare_render(core), 1, min_s)
+        rows.append({"bench": f"bare getCameraImage {w}x{h}", "steps_per_s": bare,
+                     "settings": "PyBullet TinyRenderer, no segmentation mask, same scene and process"})
+        fps = _rate(_obstacle_stepper(core, rng), 1, min_s)
+        rows.append({"bench": f"obstacle env, camera {w}x{h}", "steps_per_s": fps, "ratio_to_bare_render": fps / bare,
+                     "settings": setting + "; uint8 RGB, water attenuation on; blur, noise and snow off"})
+        core.close()
+        core = _obstacle_core(w, h, optics=OPTICS_ON)
+        fps = _rate(_obstacle_stepper(core, rng), 1, min_s)
+        rows.append({"bench": f"obstacle env, camera {w}x{h}, blur+noise+snow", "steps_per_s": fps,
+                     "ratio_to_bare_render": fps / bare,
+                     "settings": setting + f"; optics {OPTICS_ON}"})
+        core.close()
+    one = _parallel_rate(1, min_s)
+    two = _parallel_rate(2, min_s)
+    rows.append({"bench": "obstacle env, 1 process, camera 416x128", "steps_per_s": one,
+                 "settings": setting + "; spawned process, 1 numpy/BLAS thread"})
+    rows.append({"bench": "obstacle env, 2 processes, camera 416x128", "steps_per_s": two, "scaling_to_1": two / one,
+                 "settings": setting + "; total of 2 spawned processes, 1 numpy/BLAS thread each"})
     return rows
 
 
@@ -146,9 +255,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="make bench", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("outputs/bench/bench.json"))
     ap.add_argument("--skip-train", action="store_true", help="env rows only")
+    ap.add_argument("--skip-obstacle", action="store_true", help="no underwater obstacle env rows")
+    ap.add_argument("--obstacle-only", action="store_true", help="the underwater obstacle env rows only")
     a = ap.parse_args(argv)
-    rows = bench_env()
-    if not a.skip_train:
+    rows = [] if a.obstacle_only else bench_env()
+    if not a.skip_obstacle:
+        rows += bench_obstacle()
+    if not a.skip_train and not a.obstacle_only:
         sb3 = bench_sb3()
         rows.append(sb3)
         for n, fast in ((1, False), (8, False), (8, True)):
@@ -161,8 +274,9 @@ def main(argv=None) -> int:
     print(f"\nuwrl bench on {info['cpu']} ({info['cores']} cores), torch {info['torch']}")
     print(f"  {'bench':<52} {'arms':>5} {'frames/s':>10} {'ratio':>7}")
     for r in rows:
-        ratio = r.get("ratio_to_one_by_one", r.get("ratio_to_sb3"))
-        print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {r['frames_per_s']:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}")
+        ratio = next((r[k] for k in ("ratio_to_one_by_one", "ratio_to_sb3", "ratio_to_bare_render", "scaling_to_1") if k in r), None)
+        rate = r.get("frames_per_s", r.get("steps_per_s"))
+        print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {rate:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}")
     print(f"written: {a.out}")
     return 0
 

@@ -210,6 +210,11 @@ class ArmReachBatch:
     camera_topic = "/arm/camera"
     pose_size = 18
 
+    @staticmethod
+    def camera_frame(row: np.ndarray) -> np.ndarray:
+        """The image to record from one env's observation: the newest of the stacked frames."""
+        return row[-1]
+
     def pose_vector(self, joints: np.ndarray | None = None) -> np.ndarray:
         """(N, 18): joints of both arms (2 x 4 points x 2) then the target (2), for recording."""
         j = (forward_kinematics(self.q, self.g) if joints is None else joints).reshape(self.n, 16)

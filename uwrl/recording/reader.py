@@ -167,7 +167,8 @@ class RunReader:
     def episode(self, n):
         """Arrays of episode n: steps by their episode field, other topics by its time interval.
 
-        Keys: step, action, reward, done, log_time, q_values (when recorded), and per
+        Keys: step, action, reward, done, log_time, q_values (when recorded), ``extra/<key>``
+        for each numeric entry of the steps' extra (e.g. ``extra/state``), and per
         image / pose / poses / transform topic its stacked array plus "<topic>.log_time".
         """
         e = self._index().get(n)
@@ -195,6 +196,10 @@ class RunReader:
         }
         if steps and all(m["q_values"] for _, m in steps):
             out["q_values"] = np.array([m["q_values"] for _, m in steps], float)
+        for key in (steps[0][1].get("extra") or {}) if steps else ():   # e.g. the state vector, per step
+            vals = [m.get("extra", {}).get(key) for _, m in steps]
+            if all(isinstance(v, (int, float, list)) for v in vals):
+                out[f"extra/{key}"] = np.array(vals, float)
         for topic, rows in series.items():
             rows.sort(key=lambda x: x[0])
             out[topic] = np.stack([a for _, a in rows])

@@ -34,9 +34,10 @@ def _world(topic):
     return "/world/" + topic.lstrip("/")
 
 
-def _blueprint(images, geometry, n_q, has_action):
+def _blueprint(images, geometry, n_q, has_action, extras=()):
     metrics = [rrb.TimeSeriesView(origin="/metrics", name="reward",
                                   contents=["/metrics/reward", "/metrics/return"])]
+    metrics += [rrb.TimeSeriesView(origin=f"/metrics/{k}", name=k) for k in extras]
     if n_q:
         metrics.append(rrb.TimeSeriesView(origin="/metrics/q_values", name="Q-values"))
     if has_action:
@@ -64,10 +65,12 @@ def write_episode_rrd(mcap_path, episode, out_path, app_id="uwrl"):
     a = ep["action"]
     action = a[:, None] if a.ndim == 1 else a.reshape(len(a), -1)  # (T, action dims)
 
+    extras = {k.split("/", 1)[1]: v.reshape(len(v), -1) for k, v in ep.items() if k.startswith("extra/")}
+
     counts = {}
     rec = rr.RecordingStream(app_id)
     rec.save(out_path, default_blueprint=_blueprint(
-        list(images.values()), geometry, n_q, action.size > 0))
+        list(images.values()), geometry, n_q, action.size > 0, list(extras)))
 
     def log(path, *archetypes):
         rec.log(path, *archetypes)
@@ -83,6 +86,9 @@ def write_episode_rrd(mcap_path, episode, out_path, app_id="uwrl"):
             log(f"/metrics/q_values/{j}", rr.Scalars(q[i, j]))
         for j, a in enumerate(action[i]):
             log("/metrics/action" + (f"/{j}" if action.shape[1] > 1 else ""), rr.Scalars(float(a)))
+        for k, v in extras.items():
+            for j, x in enumerate(v[i]):
+                log(f"/metrics/{k}" + (f"/{j}" if v.shape[1] > 1 else ""), rr.Scalars(float(x)))
 
     def at_step(topic):
         """Step number current at each of the topic's messages."""

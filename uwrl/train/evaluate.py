@@ -48,13 +48,16 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     path = np.zeros(n)
     maxq_sum, maxq_count = 0.0, 0
     camera = core.camera_topic is not None
+    row = (lambda o, i: {k: v[i] for k, v in o.items()}) if isinstance(obs, dict) else (lambda o, i: o[i])
+    frame = lambda o, i: np.array(core.camera_frame(row(o, i)))  # noqa: E731
     pose0 = core.pose_vector()
-    kept = [{"frames": [obs[i, -1].copy()] if camera else [], "pose": [pose0[i]], "action": [], "reward": [],
-             "done": [], "q": []} for i in range(min(keep, n))]
+    kept = [{"frames": [frame(obs, i)] if camera else [], "pose": [pose0[i]], "action": [], "reward": [],
+             "done": [], "q": [], **({} if camera else {"state": [obs[i].copy()]})} for i in range(min(keep, n))]
     t0 = time.perf_counter()
     steps = 0
     while active.any():
-        action, q = act(torch.from_numpy(obs))
+        action, q = act({k: torch.from_numpy(v) for k, v in obs.items()} if isinstance(obs, dict)
+                        else torch.from_numpy(obs))
         action = action.numpy().astype(np.int64) if discrete else action.numpy()
         if q is not None:
             qmax = q.max(-1).values.numpy()
@@ -84,7 +87,9 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
                 ep["done"].append(bool(done[i]))
                 ep["q"].append(q[i].numpy().copy() if q is not None else None)
                 if camera:
-                    ep["frames"].append(obs[i, -1].copy())
+                    ep["frames"].append(frame(obs, i))
+                else:                      # state tasks record the state beside each step
+                    ep["state"].append(obs[i].copy())
                 ep["pose"].append(info["pose"][i].copy())
         active &= ~done
     wall = time.perf_counter() - t0

@@ -15,17 +15,21 @@ from uwrl.train.run import Run, print_table
 class EpisodeTracker:
     """Returns/successes of finished training episodes, and env 0's episodes for recording."""
 
-    def __init__(self, n: int, record_fraction: float, seed: int, obs_key: str, camera: bool):
+    def __init__(self, n: int, record_fraction: float, seed: int, obs_key: str, camera_frame=None):
+        """``camera_frame(obs row) -> image`` (the core's) when the task has a camera, else None."""
         self.ret = np.zeros(n)
         self.success = np.zeros(n, bool)
         self.recent = collections.deque(maxlen=100)
-        self.fraction, self.obs_key, self.camera = record_fraction, obs_key, camera
+        self.fraction, self.obs_key, self.frame = record_fraction, obs_key, camera_frame
+        self.camera = camera_frame is not None
         self.rng = np.random.default_rng(seed + 7919)
         self.current = self._new()
 
     def _new(self):
-        return {"frames": [], "pose": [], "action": [], "reward": [], "done": [], "q": []} \
-            if self.rng.random() < self.fraction else None
+        if self.rng.random() >= self.fraction:
+            return None
+        return {"frames": [], "pose": [], "action": [], "reward": [], "done": [], "q": [],
+                **({} if self.camera else {"state": []})}
 
     def add(self, batch) -> list[dict]:
         """Consume a collected batch [envs, T] (rewards unscaled); returns env 0's finished recorded episodes."""
@@ -42,7 +46,9 @@ class EpisodeTracker:
             ep = self.current
             if ep is not None:
                 if self.camera:
-                    ep["frames"].append(batch[self.obs_key][0, t, -1].numpy())
+                    ep["frames"].append(self.frame(batch[self.obs_key][0, t].numpy()))
+                else:
+                    ep["state"].append(batch[self.obs_key][0, t].numpy())
                 ep["pose"].append(batch["pose"][0, t].numpy())
                 ep["action"].append(batch["action"][0, t].tolist())
                 ep["reward"].append(float(reward[0, t]))
@@ -51,7 +57,7 @@ class EpisodeTracker:
             if done[0, t]:
                 if ep is not None:
                     if self.camera:
-                        ep["frames"].append(batch["next", self.obs_key][0, t, -1].numpy())
+                        ep["frames"].append(self.frame(batch["next", self.obs_key][0, t].numpy()))
                     ep["pose"].append(batch["next", "pose"][0, t].numpy())
                     ep.update(ret=float(self.ret[0]), success=bool(self.success[0]))
                     finished.append(ep)

@@ -33,7 +33,8 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
             else:
                 print(f"uwrl: {bdir} missing (the run had finished); resuming with an empty replay buffer", file=sys.stderr)
         camera_topic, pose_topics = core.camera_topic, core.pose_topics
-        tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed, env.obs_key, camera_topic is not None)
+        tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed, env.obs_key,
+                               core.camera_frame if camera_topic else None)
         settings = core.describe()
 
         def checkpoint(with_buffer: bool = True):

@@ -41,7 +41,8 @@ def train_onpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
             settings["curriculum"] = f"{curriculum.num_stages} stages ({curriculum.mode}): " + \
                 " ".join(f"{s.get('beta', '')}/{s.get('beta_max', '')}" for s in curriculum.stages)
         camera_topic, pose_topics = core.camera_topic, core.pose_topics
-        tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed, env.obs_key, camera_topic is not None)
+        tracker = EpisodeTracker(T.num_envs, cfg.logger.train_episode_fraction, cfg.seed, env.obs_key,
+                               core.camera_frame if camera_topic else None)
 
         def checkpoint():
             run.save({"algo": algo.state_dict(), "frames": frames, "env_rng": core.rng.bit_generator.state,

@@ -193,7 +193,9 @@ class Run:
                     rec.poses(topic, ts, pts)
             if s < len(ep["action"]):
                 q = ep["q"][s]
-                rec.step(ts, eid, s, ep["action"][s], ep["reward"][s], ep["done"][s], q_values=q)
+                state = ep.get("state")
+                rec.step(ts, eid, s, ep["action"][s], ep["reward"][s], ep["done"][s], q_values=q,
+                         extra={"state": np.asarray(state[s]).tolist()} if state else None)
         rec.end_episode(eid, {"return": ep["ret"], "success": ep["success"], "steps": len(ep["action"])},
                         log_time_ns=self._log_end)
         return True
