@@ -391,3 +391,37 @@ def test_registry_builder_uses_the_sim_and_builds_the_rest():
         with pytest.raises(ValueError) as e:
             make_underwater_obstacle(task, wrong, 1, 0)
         assert "sim=underwater" in one_line(e)
+
+
+def test_evaluated_episode_records_scene_camera_and_path_and_replays(tmp_path):
+    """Straight ahead on a test scene: the recording holds the obstacle boxes once, one RGB
+    frame per state and the path; the Rerun replay draws all three."""
+    import torch
+
+    from conftest import compose_cfg
+    from uwrl.recording import RunReader
+    from uwrl.recording.replay import write_episode_rrd
+    from uwrl.train.evaluate import run_episodes
+    from uwrl.train.run import Run
+
+    cfg = compose_cfg(["sim=underwater", "task=underwater_obstacle", "task.max_steps=8", "task.image_size=[104,32]",
+                       "threads=1", "logger.image_encoding=raw"])
+    straight = lambda obs: (torch.full((obs.shape[0],), 7), None)  # noqa: E731  0.6 m/s, 0 rad/s
+    out = run_episodes(cfg, straight, 2, "test", keep=1)
+    ep_in = out["episodes"][0]
+    with Run(tmp_path / "run", cfg) as run:
+        assert run.record_episode("eval", ep_in, 0, out["camera_topic"], out["pose_topics"])
+    reader = RunReader(tmp_path / "run" / "run.mcap")
+    e = reader.episodes()[0]
+    ep = reader.episode(e["episode"])
+    t = e["n_steps"]
+    boxes = ep["/auv/scene"]
+    assert boxes.shape[0] == 1 and boxes.shape[2] == 14 and boxes.shape[1] == len(ep_in["scene"]["/auv/scene"])
+    assert np.allclose(boxes[0], ep_in["scene"]["/auv/scene"], atol=1e-6)
+    assert ep["/auv/camera"].shape == (t + 1, 32, 104, 3) and ep["/auv/camera"].dtype == np.uint8
+    assert np.array_equal(ep["/auv/camera"][0], ep_in["frames"][0])
+    pos = ep["/auv/position"][:, :3]
+    assert pos.shape == (t + 1, 3) and pos[-1, 0] > pos[0, 0]          # it went north
+    counts = write_episode_rrd(tmp_path / "run" / "run.mcap", e["episode"], tmp_path / "replay.rrd")
+    assert counts["/world/auv/scene"] == 1 and counts["/world/auv/camera"] == t + 1
+    assert counts["/world/auv/position/path"] == t + 1

@@ -95,7 +95,7 @@ class ActorCritic:
         grad = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm, foreach=True)
         self.optim.step()
         self.updates += 1
-        row = {f"train/{k}": float(v) for k, v in out.items() if k.startswith("loss_") or k in ("entropy", "clip_fraction", "kl_approx")}
+        row = {f"train/{k}": float(v.detach()) for k, v in out.items() if k.startswith("loss_") or k in ("entropy", "clip_fraction", "kl_approx")}
         row["train/grad_norm"] = float(grad)
         return row
 

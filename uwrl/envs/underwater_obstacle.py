@@ -438,6 +438,15 @@ class ObstacleBatch:
         row = np.asarray(row)
         return np.ascontiguousarray(row.transpose(1, 2, 0)) if row.shape[0] == 3 else row[0]
 
+    def scene_boxes(self, i: int) -> dict[str, np.ndarray]:
+        """Topic -> (K, 14) boxes of env i's present scene for the recording: centre NED,
+        quaternion xyzw (yaw about down), full size, colour rgba (obstacles by bounding box)."""
+        rows = []
+        for o in self.sims[i].scene:
+            h = o.yaw / 2
+            rows.append([*o.position, 0.0, 0.0, math.sin(h), math.cos(h), *o.size, *o.color])
+        return {"/auv/scene": np.array(rows, np.float64).reshape(-1, 14)}
+
     def pose_vector(self) -> np.ndarray:
         """(N, 7) float32: position NED (m), quaternion (x, y, z, w) body FRD -> NED."""
         return np.concatenate([self.pos, self.quat], 1).astype(np.float32)

@@ -46,6 +46,10 @@ _ARRAYS = {
     T.POSE: lambda m: _xyzq(m.pose.position, m.pose.orientation),
     T.POSES: lambda m: np.array([_xyzq(p.position, p.orientation) for p in m.poses]).reshape(-1, 7),
     T.TRANSFORM: lambda m: _xyzq(m.translation, m.rotation),
+    # boxes: (K, 14) = centre xyz, quaternion xyzw, size xyz, colour rgba
+    T.SCENE: lambda m: np.array([[*_xyzq(c.pose.position, c.pose.orientation), c.size.x, c.size.y, c.size.z,
+                                  c.color.r, c.color.g, c.color.b, c.color.a]
+                                 for e in m.entities for c in e.cubes], float).reshape(-1, 14),
 }
 
 

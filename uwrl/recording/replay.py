@@ -105,7 +105,11 @@ def write_episode_rrd(mcap_path, episode, out_path, app_id="uwrl"):
         kind = schemas[topic]
         for i, (s, x) in enumerate(zip(at_step(topic), ep[topic])):
             rec.set_time("step", sequence=int(s))
-            if kind == T.POSES:
+            if kind == T.SCENE:
+                log(path, rr.Boxes3D(centers=x[:, :3], half_sizes=x[:, 7:10] / 2,
+                                     quaternions=[rr.Quaternion(xyzw=q) for q in x[:, 3:7]],
+                                     colors=(np.clip(x[:, 10:14], 0, 1) * 255).astype(np.uint8)))
+            elif kind == T.POSES:
                 log(path, rr.LineStrips3D([x[:, :3]]))
             elif kind == T.POSE:
                 log(path, rr.Points3D([x[:3]], radii=0.02))

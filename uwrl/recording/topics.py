@@ -13,12 +13,14 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 RAW_IMAGE = "foxglove.RawImage"
 COMPRESSED_IMAGE = "foxglove.CompressedImage"
 POSE = "foxglove.PoseInFrame"
 POSES = "foxglove.PosesInFrame"
 TRANSFORM = "foxglove.FrameTransform"
+SCENE = "foxglove.SceneUpdate"          # static geometry (obstacle boxes), once per episode
 CALIBRATION = "foxglove.CameraCalibration"
 LOG = "foxglove.Log"
 STEP = "uwrl.Step"
@@ -28,7 +30,7 @@ EPISODE = "uwrl.Episode"
 PROTOBUF = {
     cls.DESCRIPTOR.full_name: cls
     for cls in (RawImage, CompressedImage, PoseInFrame, PosesInFrame,
-                FrameTransform, CameraCalibration, Log)
+                FrameTransform, CameraCalibration, Log, SceneUpdate)
 }
 
 _OBJECT = {"type": "object"}

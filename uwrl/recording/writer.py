@@ -8,8 +8,11 @@ import json
 
 import cv2
 import numpy as np
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.writer import CompressionType, Writer
@@ -226,6 +229,16 @@ class RunRecorder:
         msg = T.PosesInFrame(timestamp=_stamp(log_time_ns), frame_id=frame_id,
                              poses=[_pose(p, q) for p, q in zip(positions, orientations)])
         return self._write(topic, T.POSES, log_time_ns, msg)
+
+    def boxes(self, topic, log_time_ns, centers, sizes, quats_xyzw, colors, frame_id="world"):
+        """K oriented boxes (e.g. a scene's obstacles) as one foxglove.SceneUpdate entity."""
+        cubes = [CubePrimitive(pose=_pose(c, q), size=Vector3(x=float(s[0]), y=float(s[1]), z=float(s[2])),
+                               color=Color(r=float(k[0]), g=float(k[1]), b=float(k[2]), a=float(k[3])))
+                 for c, s, q, k in zip(np.asarray(centers, float).reshape(-1, 3), np.asarray(sizes, float).reshape(-1, 3),
+                                       np.asarray(quats_xyzw, float).reshape(-1, 4), np.asarray(colors, float).reshape(-1, 4))]
+        msg = T.SceneUpdate(entities=[SceneEntity(timestamp=_stamp(log_time_ns), frame_id=frame_id, id=topic,
+                                                  cubes=cubes)])
+        return self._write(topic, T.SCENE, log_time_ns, msg)
 
     def transform(self, topic, log_time_ns, parent, child, translation, rotation_xyzw):
         p = _pose(translation, rotation_xyzw)

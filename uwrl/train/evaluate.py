@@ -53,6 +53,9 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     pose0 = core.pose_vector()
     kept = [{"frames": [frame(obs, i)] if camera else [], "pose": [pose0[i]], "action": [], "reward": [],
              "done": [], "q": [], **({} if camera else {"state": [obs[i].copy()]})} for i in range(min(keep, n))]
+    if hasattr(core, "scene_boxes"):   # static geometry (obstacles) of each kept episode
+        for i, ep in enumerate(kept):
+            ep["scene"] = core.scene_boxes(i)
     t0 = time.perf_counter()
     steps = 0
     while active.any():

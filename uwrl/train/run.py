@@ -182,6 +182,8 @@ class Run:
         self._log_end = t + (n_steps + 1) * dt
         rec.begin_episode(eid, kind, {"frames": frames, **{k: ep[k] for k in ("seed_split", "index") if k in ep}},
                           log_time_ns=t)
+        for topic, boxes in (ep.get("scene") or {}).items():   # static geometry, once, at the first step
+            rec.boxes(topic, t + dt, boxes[:, :3], boxes[:, 7:10], boxes[:, 3:7], boxes[:, 10:14])
         for s in range(n_steps):
             ts = t + (s + 1) * dt
             if images:
