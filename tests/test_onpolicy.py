@@ -155,3 +155,13 @@ def test_waypoint_run_records_path_thrusters_state_and_replays(train_tiny, tmp_p
     rerun = shutil.which("rerun") or os.path.join(os.path.dirname(sys.executable), "rerun")
     if os.path.exists(rerun):
         assert subprocess.run([rerun, "rrd", "verify", str(tmp_path / "replay.rrd")], capture_output=True).returncode == 0
+
+
+def test_make_eval_of_a_ppo_run_reports_the_scenarios(train_tiny):
+    from uwrl.cli.evaluate import evaluate_run
+
+    final, d = train_tiny("auv_waypoint_ppo")
+    m = evaluate_run(d, episodes=4)
+    assert m["eval/final_distance"] == pytest.approx(final["eval/final_distance"])   # same checkpoint, seeds
+    assert m["scenario/seed_test/final_distance"] == pytest.approx(final["scenario/seed_test/final_distance"])
+    assert (d / "eval" / "table.md").read_text().count("scenario/seed_test_current/") > 3

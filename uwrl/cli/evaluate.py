@@ -1,5 +1,6 @@
-"""``make eval RUN=<run dir>``: greedy evaluation of the run's last checkpoint on the test
-seeds, into ``<run dir>/eval/`` (metrics.json, table.md, and run.mcap for ``make replay``)."""
+"""``make eval RUN=<run dir>``: evaluation without exploration (greedy / mean action) of the
+run's last checkpoint on the test seeds and the experiment's scenarios, into
+``<run dir>/eval/`` (metrics.json, table.md, and run.mcap for ``make replay``)."""
 from __future__ import annotations
 
 import argparse
@@ -14,8 +15,8 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     import torch
     from omegaconf import OmegaConf
 
-    from uwrl.build import make_algo, make_env
-    from uwrl.train.evaluate import run_episodes
+    from uwrl.build import make_algo, make_core, make_env
+    from uwrl.train.loop import evaluate_final
     from uwrl.train.run import Run, print_table
 
     cfg_path = run_dir / "config.yaml"
@@ -29,20 +30,16 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     algo.load_state_dict(state["algo"])
     out_dir = run_dir / "eval"
     out_dir.mkdir(exist_ok=True)
-    keep = n if cfg.logger.eval_episodes_per_eval < 0 else min(n, cfg.logger.eval_episodes_per_eval)
-    out = run_episodes(cfg, algo.act_greedy, n, split, keep=keep)
     rec = Run(out_dir, cfg)
-    for ep in out["episodes"]:
-        if not rec.record_episode("eval", ep, int(state["frames"]), out["camera_topic"], out["pose_topics"]):
-            break
+    metrics = evaluate_final(cfg, rec, algo.act_greedy, int(state["frames"]), n, split)
     rec.close()
-    metrics = {f"eval/{k}": v for k, v in out["metrics"].items()}
+    settings = make_core(cfg, 1, seed=0).describe()
     metrics.update({"eval/split": split, "eval/episodes": n, "checkpoint_frames": int(state["frames"])})
-    (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": out["settings"]}, indent=2))
+    (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))
     lines = ["| metric | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in metrics.items()]
-    lines.append("\ntask: " + ", ".join(f"{k}={v}" for k, v in out["settings"].items()))
+    lines.append("\ntask: " + ", ".join(f"{k}={v}" for k, v in settings.items()))
     (out_dir / "table.md").write_text("\n".join(lines) + "\n")
-    print_table(f"{cfg.exp_name}: {n} greedy {split} episodes of {run_dir}", metrics, out["settings"])
+    print_table(f"{cfg.exp_name}: {n} {split} episodes without exploration of {run_dir}", metrics, settings)
     print(f"written: {out_dir / 'metrics.json'}, {out_dir / 'table.md'}, {out_dir / 'run.mcap'}")
     return metrics
 

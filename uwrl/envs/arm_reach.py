@@ -34,11 +34,16 @@ class ArmReachSettings:
     reward_scale: float = 0.1      # m of progress worth 1 (potential)
     success_bonus: float = 0.0     # added on success
     step_cost: float = 0.0         # subtracted every step, so parking (no-op forever) is not free
+    # pixels (the seed) | state: a float vector (joint angles / pi, target, both end effectors, m)
+    # instead of images -- a diagnostic that separates learning the task from learning to see it
+    observation: str = "pixels"
 
     def __post_init__(self) -> None:
         for key in ("dtheta", "success_radius", "max_steps", "frame_stack", "image_size"):
             if getattr(self, key) <= 0:
                 raise ValueError(f"arm_reach: {key} must be > 0 (got {getattr(self, key)})")
+        if self.observation not in ("pixels", "state"):
+            raise ValueError(f"arm_reach: observation must be pixels or state (got {self.observation})")
         if self.reward not in ("sign", "potential"):
             raise ValueError(f"arm_reach: reward must be sign or potential (got {self.reward})")
         if self.noise_std < 0 or self.target_speed < 0 or self.step_cost < 0:
@@ -53,6 +58,7 @@ ARM_REACH_VARIANTS = {
 }
 
 N_ACTIONS = 9  # joint j in {0, 1, 2} moved by {-dtheta, 0, +dtheta}: action = 3 j + k
+STATE_SIZE = 9  # observation="state": q / pi (3), target (2), left and right end effectors (4)
 
 
 class ArmReachBatch:
@@ -72,7 +78,12 @@ class ArmReachBatch:
             moves[a, a // 3] = (a % 3 - 1) * self.s.dtheta
         self.moves = moves
         k, size = self.s.frame_stack, self.s.image_size
-        self.observation_space = gym.spaces.Box(0, 255, (k, size, size), np.uint8)
+        self.state_obs = self.s.observation == "state"
+        if self.state_obs:
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (STATE_SIZE,), np.float32)
+            self.camera_topic, self.obs_key = None, "observation"
+        else:
+            self.observation_space = gym.spaces.Box(0, 255, (k, size, size), np.uint8)
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self.q = np.zeros((self.n, 3), np.float32)
         self.target = np.zeros((self.n, 2), np.float32)
@@ -161,10 +172,15 @@ class ArmReachBatch:
             self.steps[idx] = 0
             self.ret[idx] = 0
             self.dist[idx] = self._distance(idx)
-            stack = self.stack.copy()
-            stack[idx] = self._frames(idx)[:, None]
-            self.stack = stack
-        return self.stack
+            if not self.state_obs:
+                stack = self.stack.copy()
+                stack[idx] = self._frames(idx)[:, None]
+                self.stack = stack
+        return self._state() if self.state_obs else self.stack
+
+    def _state(self, joints: np.ndarray | None = None) -> np.ndarray:
+        ee = end_effectors(self.q, self.g) if joints is None else joints[:, :, 3]
+        return np.concatenate([self.q / np.pi, self.target, ee.reshape(self.n, 4)], 1).astype(np.float32)
 
     def step(self, action: np.ndarray):
         action = np.asarray(action).reshape(self.n)
@@ -189,11 +205,14 @@ class ArmReachBatch:
         self.ret += reward
         terminated = success | (self.ret < -1)
         truncated = ~terminated & (self.steps >= self.s.max_steps)
+        info = {"success": success, "distance": d, "pose": self.pose_vector(joints)}
+        if self.state_obs:
+            return self._state(joints), reward, terminated, truncated, info
         stack = np.empty_like(self.stack)
         stack[:, :-1] = self.stack[:, 1:]
         stack[:, -1] = self._frames(joints=joints)
         self.stack = stack
-        return stack, reward, terminated, truncated, {"success": success, "distance": d, "pose": self.pose_vector(joints)}
+        return stack, reward, terminated, truncated, info
 
     def _move_target(self) -> None:
         """Constant-speed drift that turns back where the target would leave the reachable set."""

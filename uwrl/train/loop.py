@@ -85,14 +85,20 @@ def evaluate_into(cfg, run: Run, act, split: str, n: int, frames: int, prefix: s
     return {f"{prefix}/{k}": v for k, v in out["metrics"].items()}
 
 
+def evaluate_final(cfg, run: Run, act, frames: int, n: int, split: str = "test") -> dict[str, float]:
+    """``n`` episodes of ``split`` and every scenario of ``trainer.scenarios`` (test seeds)."""
+    out = evaluate_into(cfg, run, act, split, n, frames)
+    for name, sc in (cfg.trainer.get("scenarios") or {}).items():
+        out.update(evaluate_into(cfg, run, act, "test", int(sc.get("episodes", 1)), frames,
+                                 prefix=f"scenario/{name}", task_overrides=dict(sc.get("task", {}))))
+    return out
+
+
 def finish(cfg, run: Run, act, frames: int, settings: dict, checkpoint, drop_buffer: bool) -> dict:
     """Final evaluation on the test seeds (and every configured scenario), last checkpoint,
     metrics.json, curves and the table."""
     T = cfg.trainer
-    final = evaluate_into(cfg, run, act, "test", T.final_eval_episodes, frames)
-    for name, sc in (getattr(T, "scenarios", None) or {}).items():
-        final.update(evaluate_into(cfg, run, act, "test", int(sc.get("episodes", 1)), frames,
-                                   prefix=f"scenario/{name}", task_overrides=dict(sc.get("task", {}))))
+    final = evaluate_final(cfg, run, act, frames, T.final_eval_episodes)
     checkpoint()                       # after the test episodes, so their ids are not reused
     if drop_buffer:
         run.drop_buffer()

@@ -8,15 +8,19 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-# (eval key, train key or None, label)
+# (eval key, train key or None, label); a panel is drawn when the run logged its keys
 PANELS = (("eval/success_rate", "train/success_rate", "success rate"),
           ("eval/mean_return", "train/episode_return", "return"),
-          ("eval/mean_max_q", None, "mean max Q"))
+          ("eval/mean_max_q", None, "mean max Q"),
+          ("eval/final_distance", None, "final distance to goal (m)"),
+          ("train/stage_beta", None, "curriculum beta (m)"))
 
 
 def plot_curves(history: list[dict], path: Path, title: str = "", settings: dict | None = None) -> None:
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
-    for ax, (key, train_key, label) in zip(axes, PANELS):
+    panels = [p for p in PANELS if any(p[0] in r for r in history)] or list(PANELS[:1])
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), squeeze=False)
+    axes = axes[0]
+    for ax, (key, train_key, label) in zip(axes, panels):
         rows = [r for r in history if key in r]
         ax.plot([r["frames"] for r in rows], [r[key] for r in rows], marker="o", ms=3, label="eval (val seeds)")
         trows = [r for r in history if train_key in r] if train_key else []

@@ -49,13 +49,20 @@ def to_markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(summary: dict, path: Path, metrics=("eval/success_rate", "eval/mean_return", "eval/mean_max_q")) -> None:
+# the plot's panels: the first three of these that the sweep's runs report
+PLOT_METRICS = ("eval/success_rate", "eval/final_distance", "scenario/seed_test/final_distance",
+                "eval/mean_return", "eval/mean_max_q")
+
+
+def plot(summary: dict, path: Path, metrics=None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     keys = list(summary["configs"])
+    if metrics is None:
+        metrics = [m for m in PLOT_METRICS if any(m in row for row in summary["configs"].values())][:3]
     fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.2))
     for ax, m in zip(np.atleast_1d(axes), metrics):
         vals = [summary["configs"][k].get(m, {"mean": np.nan, "std": 0}) for k in keys]
