@@ -9,7 +9,7 @@ RUN   ?=
 EPISODE ?=
 DATASET ?=
 
-.PHONY: help venv train sweep eval replay bench test test-full clean
+.PHONY: help venv train sweep dataset eval replay bench test test-full clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -27,6 +27,10 @@ train: $(STAMP)  ## train one experiment: make train EXP=arm_dqn_a ARGS="seed=1"
 
 sweep: $(STAMP)  ## Hydra multirun in parallel: make sweep EXP=arm_dqn_a ARGS="seed=0,1,2"
 	$(PY) -m uwrl.cli.train --multirun exp=$(EXP) $(ARGS)
+
+dataset: $(STAMP)  ## record a perception dataset into data/<name>/: make dataset DATASET=underwater_small
+	@test -n "$(DATASET)" || { echo "make dataset: set DATASET=<name> (fix: make dataset DATASET=underwater_small; presets in conf/dataset/)"; exit 2; }
+	$(PY) -m uwrl.cli.dataset dataset=$(DATASET) $(ARGS)
 
 eval: $(STAMP)  ## evaluate a run's last checkpoint: make eval RUN=outputs/arm_dqn_a/<time>
 	@test -n "$(RUN)" || { echo "make eval: set RUN=<run dir> (fix: make eval RUN=outputs/<exp>/<timestamp>)"; exit 2; }

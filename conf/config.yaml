@@ -8,6 +8,7 @@ defaults:
   - algo: dqn
   - trainer: offpolicy
   - logger: mcap
+  - dataset: null
   - optional exp: null
   - override hydra/launcher: joblib
 

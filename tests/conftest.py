@@ -11,9 +11,10 @@ TINY = ["trainer.total_frames=256", "trainer.num_envs=4", "trainer.frames_per_ba
         "trainer.eval_every_frames=128",
         "trainer.eval_episodes=3", "trainer.final_eval_episodes=4", "trainer.checkpoint_every_frames=128",
         "logger.progress=false", "threads=1"]
-# and per algorithm (keys only some algorithms have)
+# and per algorithm (keys only some algorithms have); non-learned policies only evaluate
 TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000"], "ppo": ["algo.minibatch_size=16"],
-             "a2c": [], "policy_search": []}
+             "a2c": [], "policy_search": [], "random": [], "constant": []}
+TINY_EVALUATE = ["trainer.final_eval_episodes=4", "logger.progress=false", "threads=1"]
 
 
 def compose_cfg(overrides=()):
@@ -32,8 +33,9 @@ def train_tiny(tmp_path):
     from uwrl.cli.train import run_experiment
 
     def go(exp="quickstart", extra=(), run_dir=None):
-        algo = compose_cfg([f"exp={exp}", *extra]).algo.name
-        overrides = [f"exp={exp}", *TINY, *TINY_ALGO[algo], *extra]
+        base = compose_cfg([f"exp={exp}", *extra])
+        tiny = TINY_EVALUATE if base.trainer.name == "evaluate" else TINY
+        overrides = [f"exp={exp}", *tiny, *TINY_ALGO[base.algo.name], *extra]
         cfg = compose_cfg(overrides)
         d = run_dir or tmp_path / f"{exp}-{len(list(tmp_path.iterdir()))}"
         d.mkdir(parents=True, exist_ok=True)

@@ -20,12 +20,14 @@ def test_every_experiment_smoke_runs(exp, train_tiny):
     assert 0.0 <= final["eval/success_rate"] <= 1.0
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert {"eval/success_rate", "eval/mean_return"} <= set(metrics)
-    if compose_cfg([f"exp={exp}"]).algo.name == "dqn":     # value-based: max-Q is a curve
+    algo = compose_cfg([f"exp={exp}"]).algo.name
+    if algo == "dqn":                                       # value-based: max-Q is a curve
         assert "eval/mean_max_q" in metrics
-    else:                                                   # the waypoint task reports distances
+    elif metrics["task"].get("vehicle"):                    # the waypoint task reports distances
         assert {"eval/final_distance", "eval/path_length", "scenario/seed_test/final_distance"} <= set(metrics)
     assert metrics["task"]["max_steps"] > 0                      # settings travel with the figure
-    for name in ("config.yaml", "run.mcap", "curves.png", "history.json", "checkpoints/last.pt"):
+    learned = algo not in ("random", "constant")                # baselines have no curves to draw
+    for name in ("config.yaml", "run.mcap", "checkpoints/last.pt") + (("curves.png", "history.json") if learned else ()):
         assert (run_dir / name).exists(), name
 
 

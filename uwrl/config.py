@@ -12,9 +12,12 @@ from typing import Any, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from uwrl.data.settings import DatasetSettings
 from uwrl.envs.arm_reach import ArmReachSettings
 from uwrl.envs.underwater_obstacle import ObstacleSettings
 from uwrl.envs.underwater_waypoint import WaypointSettings
+from uwrl.perception.models.settings import (GeoNetSettings, MonodepthSettings, SupervisedDepthSettings,
+                                            TransmissionCNNSettings)
 from uwrl.sim.arm2d import ArmGeometry
 from uwrl.sim.underwater import UnderwaterConfig
 from uwrl.train.curriculum import CurriculumConfig
@@ -62,6 +65,30 @@ class ObstacleTaskConfig(ObstacleSettings):
 @dataclass
 class NoPerceptionConfig:
     name: str = "none"
+    checkpoint: Optional[str] = None
+
+
+@dataclass
+class GeoNetPerceptionConfig(GeoNetSettings):
+    name: str = "geonet"
+    checkpoint: Optional[str] = None       # a trained model (uwrl.perception.checkpoint); required
+
+
+@dataclass
+class MonodepthPerceptionConfig(MonodepthSettings):
+    name: str = "monodepth"
+    checkpoint: Optional[str] = None
+
+
+@dataclass
+class SupervisedDepthPerceptionConfig(SupervisedDepthSettings):
+    name: str = "supervised_depth"
+    checkpoint: Optional[str] = None
+
+
+@dataclass
+class TransmissionCNNPerceptionConfig(TransmissionCNNSettings):
+    name: str = "transmission_cnn"
     checkpoint: Optional[str] = None
 
 
@@ -166,6 +193,17 @@ class PolicySearchConfig:
         _check(self.reward_scale > 0 and self.max_step_norm >= 0, "algo: reward_scale must be > 0, max_step_norm >= 0")
 
 
+@dataclass
+class RandomPolicyConfig:
+    name: str = "random"
+
+
+@dataclass
+class ConstantPolicyConfig:
+    name: str = "constant"
+    action: list[float] = field(default_factory=lambda: [0.0])   # an index, or one value per action dimension
+
+
 # -- trainer / logger / root -------------------------------------------------------------------
 @dataclass
 class TrainerConfig:
@@ -206,6 +244,19 @@ class OnPolicyTrainerConfig(TrainerConfig):
 
 
 @dataclass
+class EvaluateTrainerConfig:
+    """Non-learned policies: nothing to train; the final evaluation only (``split`` val for tuning)."""
+    name: str = "evaluate"
+    final_eval_episodes: int = 1000
+    split: str = "test"
+    scenarios: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _check(self.final_eval_episodes > 0, "trainer.final_eval_episodes must be > 0")
+        _check(self.split in ("val", "test"), f"trainer.split must be val or test (got {self.split})")
+
+
+@dataclass
 class LoggerConfig:
     name: str = "mcap"
     record: bool = True
@@ -221,6 +272,13 @@ class LoggerConfig:
         _check(self.image_encoding in ("png", "jpeg", "raw"), "logger.image_encoding must be png, jpeg or raw")
 
 
+# -- dataset ---------------------------------------------------------------------------------
+@dataclass
+class DatasetConfig(DatasetSettings):
+    """A perception dataset (conf/dataset/<name>.yaml, uwrl.data.settings): one schema for every
+    preset of a simulator, stored as schema/dataset/<simulator>; ``name`` is the preset's."""
+
+
 @dataclass
 class RootConfig:
     exp_name: str = "quickstart"
@@ -234,6 +292,7 @@ class RootConfig:
     algo: Any = MISSING
     trainer: Any = MISSING
     logger: Any = MISSING
+    dataset: Any = None                   # a perception dataset (conf/dataset/); null = none
 
     def __post_init__(self) -> None:
         _check(0 <= self.seed < 1_000_000, f"seed must be in the train range 0..999999 (got {self.seed})")
@@ -244,11 +303,14 @@ SCHEMAS = {
     "sim": {"arm2d": Arm2DSimConfig, "underwater": UnderwaterSimConfig, "fossen": FossenSimConfig},
     "task": {"arm_reach": ArmReachTaskConfig, "underwater_waypoint": WaypointTaskConfig,
              "underwater_obstacle": ObstacleTaskConfig},
-    "perception": {"none": NoPerceptionConfig},
+    "perception": {"none": NoPerceptionConfig, "geonet": GeoNetPerceptionConfig, "monodepth": MonodepthPerceptionConfig,
+                   "supervised_depth": SupervisedDepthPerceptionConfig,
+                   "transmission_cnn": TransmissionCNNPerceptionConfig},
     "algo": {"dqn": DQNConfig, "ppo": ActorCriticConfig, "a2c": A2CConfig,
-             "policy_search": PolicySearchConfig},
-    "trainer": {"offpolicy": TrainerConfig, "onpolicy": OnPolicyTrainerConfig},
+             "policy_search": PolicySearchConfig, "random": RandomPolicyConfig, "constant": ConstantPolicyConfig},
+    "trainer": {"offpolicy": TrainerConfig, "onpolicy": OnPolicyTrainerConfig, "evaluate": EvaluateTrainerConfig},
     "logger": {"mcap": LoggerConfig},
+    "dataset": {"underwater": DatasetConfig},
 }
 
 
@@ -266,7 +328,8 @@ def validate(cfg: DictConfig) -> Any:
 
     for group, items in SCHEMAS.items():
         node = cfg.get(group)
-        schema = items.get(node.get("name")) if node is not None else None
+        schema = (items.get(node.get("name")) or items.get(node.get("simulator"))  # dataset presets: by simulator
+                  if node is not None else None)
         if schema is not None:
             extra = set(node.keys()) - {f.name for f in dataclasses.fields(schema)}
             if extra:

@@ -95,6 +95,7 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
 
     import uwrl.config as config
     from uwrl.registry import ALGOS
+    from uwrl.train.loop import evaluate_policy
     from uwrl.train.offpolicy import train_offpolicy
     from uwrl.train.onpolicy import train_onpolicy
     from uwrl.train.run import Run, seed_everything
@@ -118,7 +119,7 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
     if cfg.trainer.name != algo_cls.kind:
         raise ValueError(f"algo {cfg.algo.name} is {algo_cls.kind}, not trained by trainer={cfg.trainer.name} "
                          f"(fix: trainer={algo_cls.kind})")
-    trainers = {"offpolicy": train_offpolicy, "onpolicy": train_onpolicy}
+    trainers = {"offpolicy": train_offpolicy, "onpolicy": train_onpolicy, "evaluate": evaluate_policy}
     with Run(run_dir, cfg, resume=state is not None) as run:
         final = trainers[algo_cls.kind](cfg, run, state)
     (run_dir / "status.json").write_text(json.dumps({"status": "ok"}))

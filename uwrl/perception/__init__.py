@@ -6,3 +6,6 @@ from uwrl.registry import PERCEPTION
 def no_perception(cfg, obs_spec=None):
     """Raw observations go straight to the policy."""
     return None
+
+
+from uwrl.perception import builders  # noqa: E402,F401  (registers geonet, monodepth, supervised_depth, transmission_cnn)

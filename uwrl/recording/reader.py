@@ -39,6 +39,9 @@ def _image(msg):
     return a.reshape((msg.height, msg.width, ch) if ch > 1 else (msg.height, msg.width))
 
 
+decode_image = _image   # Raw/CompressedImage message -> array (RGB order), shared with uwrl.data
+
+
 # schema -> per-message array, for the topics that episode() returns
 _ARRAYS = {
     T.RAW_IMAGE: _image,

@@ -26,6 +26,7 @@ LOG = "foxglove.Log"
 STEP = "uwrl.Step"
 SCALARS = "uwrl.Scalars"
 EPISODE = "uwrl.Episode"
+FRAME = "uwrl.DatasetFrame"             # one frame of a perception dataset (uwrl.data.format)
 
 PROTOBUF = {
     cls.DESCRIPTOR.full_name: cls
@@ -67,6 +68,22 @@ JSON_SCHEMAS = {
             "info": _OBJECT,
         },
     },
+    FRAME: {
+        "type": "object",
+        "required": ["split", "scene_seed", "sequence", "frame", "water", "time_s", "command"],
+        "properties": {
+            "split": {"enum": ["train", "val", "test"]},
+            "scene_seed": {"type": "integer"},
+            "sequence": {"type": "integer"},
+            "frame": {"type": "integer"},
+            "water": {"type": "string"},
+            "time_s": {"type": "number"},
+            "command": _NUMBERS,          # surge m/s, yaw rate rad/s, heave rate m/s, held until the next frame
+            "thrusters": {"type": "array", "items": _NUMBERS},   # per control step until the next frame
+            "eta": _NUMBERS,
+            "nu": _NUMBERS,
+        },
+    },
 }
 
 # Fixed topics of uwrl's own messages; images and poses take the caller's topic.
@@ -74,7 +91,8 @@ STEP_TOPIC = "/uwrl/step"
 SCALARS_TOPIC = "/uwrl/scalars"
 EPISODE_TOPIC = "/uwrl/episode"
 LOG_TOPIC = "/uwrl/log"
-TOPICS = {STEP_TOPIC: STEP, SCALARS_TOPIC: SCALARS, EPISODE_TOPIC: EPISODE, LOG_TOPIC: LOG}
+FRAME_TOPIC = "/uwrl/frame"
+TOPICS = {STEP_TOPIC: STEP, SCALARS_TOPIC: SCALARS, EPISODE_TOPIC: EPISODE, LOG_TOPIC: LOG, FRAME_TOPIC: FRAME}
 
 # Tiny bookkeeping messages are written even when the size budget is spent.
 ALWAYS_WRITTEN = frozenset({SCALARS, EPISODE, LOG})

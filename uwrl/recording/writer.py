@@ -173,6 +173,10 @@ class RunRecorder:
             "episode": int(episode), "step": int(step), "action": np.asarray(action).tolist(),
             "reward": float(reward), "done": bool(done), "q_values": q, "extra": extra or {}})
 
+    def frame(self, log_time_ns, info):
+        """One frame marker of a perception dataset (uwrl.DatasetFrame; uwrl.data.format)."""
+        return self._write(T.FRAME_TOPIC, T.FRAME, log_time_ns, info)
+
     def scalars(self, log_time_ns, frames, values):
         return self._write(T.SCALARS_TOPIC, T.SCALARS, log_time_ns, {
             "frames": int(frames), "values": {k: float(v) for k, v in values.items()}})
@@ -247,9 +251,11 @@ class RunRecorder:
                                rotation=p.orientation)
         return self._write(topic, T.TRANSFORM, log_time_ns, msg)
 
-    def calibration(self, topic, log_time_ns, width, height, K, frame_id="camera"):
+    def calibration(self, topic, log_time_ns, width, height, K, frame_id="camera", baseline=0.0):
+        """baseline (m): a rectified stereo pair's right camera gets P[0, 3] = -fx * baseline (ROS)."""
         k = np.asarray(K, dtype=float).reshape(3, 3)
         p = np.hstack([k, np.zeros((3, 1))])
+        p[0, 3] = -k[0, 0] * float(baseline)
         msg = T.CameraCalibration(timestamp=_stamp(log_time_ns), frame_id=frame_id,
                                   width=int(width), height=int(height),
                                   distortion_model="plumb_bob", D=[0.0] * 5,

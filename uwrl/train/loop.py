@@ -98,14 +98,15 @@ def finish(cfg, run: Run, act, frames: int, settings: dict, checkpoint, drop_buf
     """Final evaluation on the test seeds (and every configured scenario), last checkpoint,
     metrics.json, curves and the table."""
     T = cfg.trainer
-    final = evaluate_final(cfg, run, act, frames, T.final_eval_episodes)
+    split = T.get("split", "test")
+    final = evaluate_final(cfg, run, act, frames, T.final_eval_episodes, split)
     checkpoint()                       # after the test episodes, so their ids are not reused
     if drop_buffer:
         run.drop_buffer()
-    final.update({"eval/split": "test", "eval/episodes": T.final_eval_episodes})
+    final.update({"eval/split": split, "eval/episodes": T.final_eval_episodes})
     run.log(frames, {k.replace("eval/", "test/"): v for k, v in final.items() if isinstance(v, float)}, curve=False)
     run.finish(final, settings)
-    print_table(f"{cfg.exp_name}: final evaluation without exploration ({T.final_eval_episodes} test episodes, "
+    print_table(f"{cfg.exp_name}: final evaluation without exploration ({T.final_eval_episodes} {split} episodes, "
                 f"{frames} frames, {run.wall / 60:.1f} min)", final, settings)
     print(f"run directory: {run.dir}")
     return final
@@ -126,3 +127,13 @@ def interrupted(e, run: Run, frames: int, checkpoint=None, bar=None, collector=N
     print(f"uwrl: {e} at {frames} frames; checkpoint saved, recording closed. "
           f"Continue with: make train ARGS=\"resume={run.dir}\"", file=sys.stderr)
     raise SystemExit(128 + e.signum)
+
+
+def evaluate_policy(cfg, run: Run, resume_state: dict | None = None) -> dict:
+    """``trainer=evaluate``: a non-learned policy (kind "evaluate") straight to the final evaluation."""
+    from uwrl.build import make_algo, make_core, make_env
+
+    algo = make_algo(cfg, make_env(cfg, 1, seed=cfg.seed))
+    settings = make_core(cfg, 1, seed=cfg.seed).describe()
+    return finish(cfg, run, algo.act_greedy, 0, settings, lambda: run.save({"algo": algo.state_dict(), "frames": 0}),
+                  drop_buffer=False)

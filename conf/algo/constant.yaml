@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/constant@_here_
+  - _self_

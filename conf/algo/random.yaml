@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/random@_here_
+  - _self_

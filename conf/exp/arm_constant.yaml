@@ -1,0 +1,20 @@
+# @package _global_
+# Seed 002's task of agent A (the settings of arm_dqn_a) under the non-learned 'constant' policy:
+# the floor every arm agent is measured against, from the same evaluation. The constant is
+# chosen on validation seeds: make sweep EXP=arm_constant ARGS="algo.action=[0],[1],...,[8] trainer.split=val"
+defaults:
+  - override /sim: arm2d
+  - override /task: arm_reach
+  - override /algo: constant
+  - override /trainer: evaluate
+
+exp_name: arm_constant
+task:
+  dtheta: 0.1
+  success_radius: 0.15
+  noise_std: 0.0
+  target_speed: 0.0
+  max_steps: 100
+  reward: sign
+trainer:
+  final_eval_episodes: 1000

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/perception/geonet@_here_
+  - _self_

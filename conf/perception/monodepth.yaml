@@ -1,0 +1,3 @@
+defaults:
+  - /schema/perception/monodepth@_here_
+  - _self_

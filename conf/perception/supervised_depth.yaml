@@ -1,0 +1,3 @@
+defaults:
+  - /schema/perception/supervised_depth@_here_
+  - _self_

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/perception/transmission_cnn@_here_
+  - _self_

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/trainer/evaluate@_here_
+  - _self_

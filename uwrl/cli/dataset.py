@@ -1,0 +1,121 @@
+"""``make dataset DATASET=<name> [ARGS="..."]``: record a perception dataset into ``data/<name>/``.
+
+Arguments are Hydra overrides of the composed config (``dataset=<name>`` and e.g.
+``dataset.train_scenes=4``) plus this command's own keys:
+
+* ``overwrite=true`` re-records a dataset that exists (needed when its settings changed);
+* ``workers=N`` records N scenes at a time in separate processes (default 1: the data are the
+  same for any N);
+* ``root=DIR`` writes ``DIR/<name>/`` instead of ``data/<name>/`` ($UWRL_DATA_DIR also works);
+* ``progress=false`` hides the progress bar.
+
+A dataset that exists with the same settings is left as it is. Bad input fails in one line.
+"""
+from __future__ import annotations
+
+import sys
+
+from uwrl.cli.common import CONF_DIR, USER_ERRORS, fail, known_options
+
+_OWN = {"overwrite": False, "workers": 1, "root": None, "progress": True}
+
+
+def _bool(key: str, v: str) -> bool:
+    if v.lower() in ("true", "1", "yes"):
+        return True
+    if v.lower() in ("false", "0", "no"):
+        return False
+    raise ValueError(f"{key} must be true or false (got {v!r}) (fix: {key}=true)")
+
+
+def parse(argv: list[str]) -> tuple[dict, list[str]]:
+    own, rest = dict(_OWN), []
+    for a in argv:
+        key, eq, value = a.lstrip("+").partition("=")
+        if not eq or key not in own:
+            rest.append(a)
+        elif key in ("overwrite", "progress"):
+            own[key] = _bool(key, value)
+        elif key == "workers":
+            if not value.isdigit() or int(value) < 1:
+                raise ValueError(f"workers must be an integer >= 1 (got {value!r}) (fix: workers=1)")
+            own[key] = int(value)
+        else:
+            own[key] = value or None
+    return own, rest
+
+
+def compose(overrides: list[str]):
+    from hydra import compose as hydra_compose, initialize_config_dir
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    import uwrl.config as config
+
+    known = ", ".join(known_options("dataset"))
+    names = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0].lstrip("+~") == "dataset" and "=" in o]
+    if not names or not names[-1]:
+        raise ValueError(f"no dataset given; known: {known} (fix: make dataset DATASET=<one of them>)")
+    for o in OverridesParser.create().parse_overrides(overrides):
+        if o.is_sweep_override():
+            raise ValueError(f"{o.input_line}: one dataset at a time (fix: no comma lists / sweeps here)")
+        group = o.get_key_element().lstrip("+~")
+        if (CONF_DIR / group).is_dir() and o.get_value_element_as_str() not in known_options(group):
+            raise ValueError(f"unknown {group} '{o.get_value_element_as_str()}'; known: {', '.join(known_options(group))} "
+                             f"(fix: {group}=<one of the known names>)")
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = hydra_compose("config", overrides=overrides)
+    config.validate(cfg)
+    return cfg
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if any(a in ("-h", "--help") for a in argv):
+        print(__doc__)
+        return 0
+    try:
+        own, overrides = parse(argv)
+    except ValueError as e:
+        fail("make dataset", e)
+    try:
+        cfg = compose(overrides)
+    except Exception as e:  # Hydra / OmegaConf / uwrl: the config is wrong
+        fail("make dataset: config error", e)
+    from uwrl.data.record import check_manifest, dataset_dir, ensure_dataset
+    from uwrl.data.settings import settings_from
+
+    try:
+        settings = settings_from(cfg)
+        d = dataset_dir(settings.name, own["root"])
+        if (d / "manifest.json").is_file() and not own["overwrite"]:
+            man = check_manifest(settings, d)
+            print(f"{d}: up to date ({man['frames_total']} frames, content {man['content_hash'][:12]}); nothing to do "
+                  f"(overwrite=true records it again)")
+            return 0
+        d = ensure_dataset(settings, root=own["root"], workers=own["workers"], progress=own["progress"],
+                           overwrite=own["overwrite"])
+        man = check_manifest(settings, d)
+    except USER_ERRORS as e:
+        fail("make dataset", e)
+    except KeyboardInterrupt:
+        print("make dataset: interrupted; nothing was kept (the partial recording is removed on the next run)",
+              file=sys.stderr)
+        return 130
+    print(summary(man, d))
+    return 0
+
+
+def summary(man: dict, d) -> str:
+    rows = ["| split | scenes | sequences | frames | frames per water |", "|---|---|---|---|---|"]
+    for split, c in man["counts"].items():
+        w = ", ".join(f"{k} {v}" for k, v in man["water_frames"].get(split, {}).items())
+        rows.append(f"| {split} | {c['scenes']} | {c['sequences']} | {c['frames']} | {w} |")
+    cam = man["camera"]
+    rows.append(f"\n{d}: {man['frames_total']} frames of {cam['width']}x{cam['height']} (stereo baseline "
+                f"{cam['baseline']} m), {man['bytes_total'] / 1e6:.1f} MB, recorded in {man['record_seconds']:.0f} s "
+                f"with {man['workers']} worker(s); content {man['content_hash'][:12]}")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

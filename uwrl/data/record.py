@@ -1,0 +1,445 @@
+"""Record a perception dataset (``make dataset DATASET=<name>``) and make sure one exists
+(:func:`ensure_dataset`, what an experiment calls before it trains).
+
+Per scene (one MCAP each, :mod:`uwrl.data.format`): the simulator builds scene ``seed`` of its
+split; each of ``sequences_per_scene`` sequences starts from a seeded collision-free pose (random
+position at least ``policy.start_clearance`` from every obstacle footprint, random depth inside
+the band, random heading with ``policy.turn_distance`` free ahead), runs the scripted
+:class:`~uwrl.data.policy.WanderPolicy` for ``warmup_s`` and then records ``frames_per_sequence``
+frames at ``rate_hz``: the stereo rig renders left and right, the water of the sequence is applied
+(``water_types`` cycled over the sequences of a split), and the policy's velocity command is held
+by the :class:`~uwrl.control.VelocityController` for the control steps until the next frame. A
+collision ends its sequence early (counted in the manifest).
+
+Everything random is seeded by (``seed``, scene seed, sequence): the same settings give the same
+files byte for byte on the same machine (the manifest's ``content_hash`` = sha256 over the files'
+sha256). A recording goes into ``.<name>.partial/`` and is renamed when complete, so a killed run
+never leaves a dataset that looks finished.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import hashlib
+import json
+import math
+import os
+import platform
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import format as F
+from .settings import SPLIT_NAMES, DatasetSettings, settings_from
+
+__all__ = ["DATA_DIR", "DatasetError", "StereoRig", "record_scene", "record_dataset", "ensure_dataset",
+           "dataset_dir", "check_manifest", "config_hash", "package_versions"]
+
+DATA_DIR = Path(__file__).resolve().parents[2] / "data"
+_VERSIONED = ("numpy", "pybullet", "mcap", "opencv-python-headless", "zstandard", "torch", "uwrl")
+
+
+class DatasetError(ValueError):
+    """A dataset that cannot be used as asked; the message names the file and the fix."""
+
+
+def dataset_dir(name: str, root: str | Path | None = None) -> Path:
+    """``<root>/<name>``; root defaults to $UWRL_DATA_DIR, else the repository's ``data/``."""
+    base = Path(root) if root is not None else Path(os.environ.get("UWRL_DATA_DIR", DATA_DIR))
+    return base / name
+
+
+def package_versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for name in _VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "absent"
+    return out
+
+
+def config_hash(settings: DatasetSettings) -> str:
+    blob = json.dumps(settings.content_config(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+# ----------------------------------------------------------------------------- stereo rig
+class StereoRig:
+    """The sim's camera (left) and a copy of it ``baseline`` metres along body +y (right), same
+    orientation and intrinsics; ``capture`` renders both and applies a water type."""
+
+    def __init__(self, sim, baseline: float):
+        from uwrl.sim.camera import Camera
+
+        self.sim = sim
+        self.left = sim.camera
+        x, y, z = self.left.cfg.mount_position
+        self.right = Camera(dataclasses.replace(self.left.cfg, mount_position=(x, y + float(baseline), z)))
+        self.baseline = float(baseline)
+        self.optics = sim.cfg.optics
+
+    def capture(self, water, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """clean, image, right (H, W, 3) uint8; depth, range (H, W) float32 m with +inf where nothing
+        is hit; transmission (H, W) float32 of the reference channel; K; camera pose (NED)."""
+        from uwrl.sim.optics import to_uint8, underwater
+
+        sim = self.sim
+        p, q = sim.position, sim.quat
+        L = self.left.render(sim.client, p, q)
+        R = self.right.render(sim.client, p, q)
+        uw_l = underwater(L["rgb"], L["range"], water, self.optics, rng, hit=L["hit"])
+        uw_r = underwater(R["rgb"], R["range"], water, self.optics, rng, hit=R["hit"])
+        depth = np.where(L["hit"], L["depth"], np.float32(np.inf)).astype(np.float32)
+        rng_m = np.where(L["hit"], L["range"], np.float32(np.inf)).astype(np.float32)
+        return {"clean": L["rgb"], "image": to_uint8(uw_l["image"]), "right": to_uint8(uw_r["image"]),
+                "depth": depth, "range": rng_m, "transmission": uw_l["transmission"].astype(np.float32),
+                "hit": L["hit"], "right_hit": R["hit"], "K": L["K"],
+                "camera_position_ned": L["camera_position_ned"], "camera_quat_ned": L["camera_quat_ned"],
+                "position_ned": np.asarray(p, np.float64), "quat_ned": np.asarray(q, np.float64)}
+
+
+# ------------------------------------------------------------------------------ one scene
+def _seg_point_dist(p, a, b) -> float:
+    ab = b - a
+    t = 0.0 if not ab.any() else float(np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def sample_start(sim, rng: np.random.Generator, settings: DatasetSettings, depth_limits) -> list[float]:
+    """A seeded start pose eta (NED + ZYX Euler): clear of every obstacle footprint by
+    ``policy.start_clearance``, inside the field by ``policy.boundary_margin``, at a random depth
+    of the band, heading so that ``policy.turn_distance`` is free ahead."""
+    from uwrl.sim.frames import euler_to_quat
+    from uwrl.sim.scenes import footprint
+
+    from .policy import free_distances
+
+    c, sc = settings.policy, sim.scene.config
+    caps = [footprint(o) for o in sim.scene if o.kind != "seafloor"]
+    hn = max(0.5, sc.length / 2 - c.boundary_margin)
+    he = max(0.5, sc.width / 2 - c.boundary_margin)
+    for _ in range(200):
+        pt = np.array([rng.uniform(-hn, hn), rng.uniform(-he, he)])
+        if any(_seg_point_dist(pt, a, b) - r < c.start_clearance for a, b, r in caps):
+            continue
+        z = float(rng.uniform(*depth_limits))
+        for _ in range(8):
+            psi = float(rng.uniform(-math.pi, math.pi))
+            out = sim.camera.render(sim.client, [pt[0], pt[1], z], euler_to_quat(np.array([0.0, 0.0, psi])))
+            depth = np.where(out["hit"], out["depth"], np.inf)
+            if free_distances(depth, sim.camera.far)[1] >= c.turn_distance:
+                return [float(pt[0]), float(pt[1]), z, 0.0, 0.0, psi]
+    raise DatasetError(f"dataset: no collision-free start pose with {c.turn_distance:g} m free ahead in scene "
+                       f"{sim.scene.seed} after 200 tries (fix: lower policy.start_clearance / policy.turn_distance "
+                       f"or fewer obstacles in sim.scene)")
+
+
+def _meta(settings: DatasetSettings, split: str, index: int, seed: int, cam, optics, waters) -> dict[str, str]:
+    dist_unit = "mm, 0 = nothing hit" if settings.distance_encoding == "png16" else "m, inf = nothing hit"
+    return {
+        "format": F.FORMAT, "version": str(F.VERSION), "dataset": settings.name, "split": split,
+        "scene_seed": str(seed), "scene_index": str(index), "width": str(cam.width), "height": str(cam.height),
+        "K": json.dumps(np.asarray(cam.K).tolist()), "baseline": repr(float(settings.baseline)),
+        "near": repr(float(cam.near)), "far": repr(float(cam.far)), "rate_hz": repr(float(settings.rate_hz)),
+        "image_encoding": settings.image_encoding, "distance_encoding": settings.distance_encoding,
+        "distance_unit": dist_unit, "transmission_scale": "65535" if settings.distance_encoding == "png16" else "1",
+        "reference_channel": optics.reference_channel,
+        "waters": json.dumps({w.name: {"beta": [float(x) for x in w.beta], "veiling_light": [float(x) for x in w.veiling_light],
+                                       "source": w.source} for w in waters}),
+        "min_depth": repr(float(settings.min_depth)), "max_depth": repr(float(settings.max_depth)),
+        "config": json.dumps(settings.to_dict(), sort_keys=True),
+    }
+
+
+def record_scene(settings: DatasetSettings, split: str, index: int, seed: int, path: str | Path,
+                 on_frame: Callable[[], None] | None = None) -> dict[str, Any]:
+    """Record scene ``seed`` (the ``index``-th of its split) into ``path``; returns its summary."""
+    from uwrl.control.velocity import VelocityController
+    from uwrl.recording.writer import RunRecorder
+    from uwrl.sim.optics import load_water
+    from uwrl.sim.underwater import UnderwaterSim
+
+    from .policy import WanderPolicy
+
+    settings = settings_from(settings)
+    cfg = settings.sim_config()
+    cfg.seed = int(seed)
+    sim = UnderwaterSim(cfg)
+    try:
+        waters = [load_water(w) for w in settings.water_types]
+        rig = StereoRig(sim, settings.baseline)
+        cam, sc, pc = sim.camera, sim.scene.config, settings.policy
+        limits = (sc.z_min + pc.depth_margin, sc.z_max - pc.depth_margin)
+        ctrl = VelocityController(sim.params, 1, dt=sim.control_dt, depth_limits=limits)
+        policy = WanderPolicy(pc, 1.0 / settings.rate_hz, cam.far, (sc.length, sc.width))
+        steps, T = settings.steps_per_frame, settings.frames_per_sequence
+        warm = int(round(settings.warmup_s * settings.rate_hz))
+        period_ns = int(round(1e9 / settings.rate_hz))
+        enc = None if settings.image_encoding == "raw" else settings.image_encoding
+        denc = None if settings.distance_encoding == "raw32" else "png"
+        S = settings.sequences_per_scene
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        frames = sequences = collisions = 0
+        water_frames: dict[str, int] = {}
+        meta = _meta(settings, split, index, seed, cam, sim.cfg.optics, waters)
+        with RunRecorder(path, metadata={F.META: meta}, chunk_size=settings.chunk_kb * 1024) as rec:
+            for s in range(S):
+                rng = np.random.default_rng([settings.seed, int(seed), s])
+                optics_rng = np.random.default_rng([settings.seed, int(seed), s, 1])
+                water = waters[(index * S + s) % len(waters)]
+                eta0 = sample_start(sim, rng, settings, limits)
+                sim.reset(eta=eta0)
+                ctrl.reset(depth=eta0[2])
+                policy.reset(rng)
+
+                def act(depth):
+                    eta, nu = sim.eta, sim.nu
+                    cmd = policy(depth, eta)
+                    thr = []
+                    hit = False
+                    for _ in range(steps):
+                        e, n = sim.eta, sim.nu
+                        u = ctrl(e[None], n[None], cmd[0], cmd[1], heave_rate=cmd[2])[0]
+                        sim.step(u)
+                        thr.append([round(float(v), 6) for v in u])
+                        if sim.collisions():
+                            hit = True
+                            break
+                    return eta, nu, cmd, thr, hit
+
+                collided = False
+                for _ in range(warm):                                   # underway before the first frame
+                    out = cam.render(sim.client, sim.position, sim.quat)
+                    collided = act(np.where(out["hit"], out["depth"], np.inf))[4]
+                    if collided:
+                        break
+                if collided:          # (the start is clear and the policy turns away: should not happen)
+                    collisions += 1
+                    continue
+                sequences += 1
+                for k in range(T):
+                    t_ns = (1 + s * (T + 1) + k) * period_ns
+                    cap = rig.capture(water, optics_rng)
+                    rec.image(F.IMAGE_CLEAN, t_ns, cap["clean"], "camera_left", enc)
+                    rec.image(F.IMAGE, t_ns, cap["image"], "camera_left", enc)
+                    rec.image(F.IMAGE_RIGHT, t_ns, cap["right"], "camera_right", enc)
+                    rec.image(F.DEPTH, t_ns, F.encode_distance(cap["depth"], settings.distance_encoding), "camera_left", denc)
+                    rec.image(F.RANGE, t_ns, F.encode_distance(cap["range"], settings.distance_encoding), "camera_left", denc)
+                    rec.image(F.TRANSMISSION, t_ns, F.encode_transmission(cap["transmission"], settings.distance_encoding),
+                              "camera_left", denc)
+                    rec.calibration(F.CALIB_LEFT, t_ns, cam.width, cam.height, cap["K"], "camera_left")
+                    rec.calibration(F.CALIB_RIGHT, t_ns, cam.width, cam.height, cap["K"], "camera_right",
+                                    baseline=settings.baseline)
+                    rec.pose(F.VEHICLE_POSE, t_ns, cap["position_ned"], cap["quat_ned"], frame_id="ned")
+                    rec.pose(F.CAMERA_POSE, t_ns, cap["camera_position_ned"], cap["camera_quat_ned"], frame_id="ned")
+                    t_s = sim.time
+                    eta, nu, cmd, thr, collided = act(cap["depth"])
+                    rec.frame(t_ns, {
+                        "split": split, "scene_seed": int(seed), "sequence": s, "frame": k, "water": water.name,
+                        "time_s": round(float(t_s), 6), "command": [float(v) for v in cmd], "mode": policy.mode,
+                        "thrusters": thr, "eta": [float(v) for v in eta], "nu": [float(v) for v in nu],
+                        "collision": bool(collided)})
+                    frames += 1
+                    water_frames[water.name] = water_frames.get(water.name, 0) + 1
+                    if on_frame is not None:
+                        on_frame()
+                    if collided:
+                        collisions += 1
+                        break
+        return {"path": str(path), "split": split, "scene_seed": int(seed), "scene_index": int(index),
+                "frames": frames, "sequences": sequences, "collisions": collisions, "water_frames": water_frames}
+    finally:
+        sim.close()
+
+
+def _record_job(job) -> dict[str, Any]:
+    settings, split, index, seed, path = job
+    return record_scene(DatasetSettings(**settings), split, index, seed, path)
+
+
+# ------------------------------------------------------------------------------ a dataset
+def record_dataset(settings: Any, out_dir: str | Path, workers: int = 1, progress: bool = True) -> dict[str, Any]:
+    """Record every scene of every split into ``out_dir`` (replaced if it exists); returns the manifest."""
+    from tqdm import tqdm
+
+    settings = settings_from(settings)
+    if int(workers) < 1:
+        raise DatasetError(f"dataset: workers must be >= 1 (got {workers}) (fix: workers=1)")
+    out_dir = Path(out_dir)
+    tmp = out_dir.parent / f".{out_dir.name}.partial"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    jobs = []
+    for split in SPLIT_NAMES:
+        for i, seed in enumerate(settings.scene_seeds(split)):
+            jobs.append((split, i, seed, tmp / split / f"scene_{seed:07d}.mcap"))
+    planned = sum(settings.planned_frames().values())
+    t0 = time.perf_counter()
+    summaries = []
+    bar = tqdm(total=planned, unit="fr", desc=f"dataset {settings.name}", dynamic_ncols=True, disable=not progress,
+               file=sys.stderr)
+    try:
+        if workers == 1 or len(jobs) == 1:
+            for split, i, seed, path in jobs:
+                summaries.append(record_scene(settings, split, i, seed, path, on_frame=lambda: bar.update(1)))
+                short = settings.sequences_per_scene * settings.frames_per_sequence - summaries[-1]["frames"]
+                if short:
+                    bar.total -= short
+                    bar.refresh()
+        else:
+            import multiprocessing as mp
+
+            d = settings.to_dict()
+            with mp.get_context("spawn").Pool(min(int(workers), len(jobs))) as pool:
+                for summary in pool.imap_unordered(_record_job, [(d, *j) for j in jobs]):
+                    summaries.append(summary)
+                    bar.update(summary["frames"])
+                    short = settings.sequences_per_scene * settings.frames_per_sequence - summary["frames"]
+                    if short:
+                        bar.total -= short
+                        bar.refresh()
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    order = {s: i for i, s in enumerate(SPLIT_NAMES)}
+    summaries.sort(key=lambda s: (order[s["split"]], s["scene_index"]))
+    manifest = _manifest(settings, tmp, summaries, seconds, workers)
+    (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    if out_dir.exists():
+        shutil.rmtree(out_dir)
+    tmp.rename(out_dir)
+    return manifest
+
+
+def _manifest(settings: DatasetSettings, root: Path, summaries: list[dict], seconds: float, workers: int) -> dict:
+    from uwrl.sim.camera import Camera
+
+    files, counts, water_frames = [], {}, {}
+    for s in summaries:
+        p = Path(s["path"])
+        rel = p.relative_to(root).as_posix()
+        files.append({"path": rel, "split": s["split"], "scene_seed": s["scene_seed"], "sequences": s["sequences"],
+                      "frames": s["frames"], "collisions": s["collisions"], "bytes": p.stat().st_size, "sha256": _sha256(p)})
+        c = counts.setdefault(s["split"], {"scenes": 0, "sequences": 0, "frames": 0, "collisions": 0})
+        c["scenes"] += 1
+        c["sequences"] += s["sequences"]
+        c["frames"] += s["frames"]
+        c["collisions"] += s["collisions"]
+        w = water_frames.setdefault(s["split"], {})
+        for name, n in s["water_frames"].items():
+            w[name] = w.get(name, 0) + n
+    for split in SPLIT_NAMES:
+        counts.setdefault(split, {"scenes": 0, "sequences": 0, "frames": 0, "collisions": 0})
+    content = hashlib.sha256("".join(f"{f['path']} {f['sha256']}\n" for f in files).encode()).hexdigest()
+    sim_cfg = settings.sim_config()
+    cam = Camera(sim_cfg.camera)
+    return {
+        "format": F.FORMAT, "version": F.VERSION, "name": settings.name,
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "config": settings.to_dict(), "content_config": settings.content_config(), "config_hash": config_hash(settings),
+        "counts": counts, "frames_total": sum(c["frames"] for c in counts.values()), "water_frames": water_frames,
+        "splits": {s: settings.scene_seeds(s) for s in SPLIT_NAMES},
+        "camera": {"width": cam.width, "height": cam.height, "K": cam.K.tolist(), "hfov_deg": sim_cfg.camera.hfov_deg,
+                   "near": cam.near, "far": cam.far, "baseline": settings.baseline,
+                   "right_camera": "left camera + baseline along body +y (starboard), same orientation and K"},
+        "eval_depth_range_m": [settings.min_depth, settings.max_depth],
+        "policy": "wander: cruise with OU-smoothed yaw/heave-rate walks, ground-truth-depth obstacle avoidance "
+                  "(uwrl.data.policy.WanderPolicy)",
+        "files": files, "content_hash": content, "bytes_total": sum(f["bytes"] for f in files),
+        "record_seconds": round(seconds, 2), "workers": int(workers), "versions": package_versions(),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+    }
+
+
+# -------------------------------------------------------------------------- ensure / check
+def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(d, dict):
+        out = {}
+        for k, v in d.items():
+            out.update(_flat(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: d}
+
+
+def _fix(name: str) -> str:
+    return (f"fix: give the changed dataset a new name (dataset.name=<new>), or re-record it: "
+            f"make dataset DATASET={name} ARGS=\"overwrite=true\"")
+
+
+def check_manifest(settings: DatasetSettings, d: Path) -> dict[str, Any]:
+    """The manifest of ``d`` when it was made with ``settings`` and its files are there; else a one-line error."""
+    path = d / "manifest.json"
+    try:
+        man = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise DatasetError(f"{path}: unreadable manifest ({type(e).__name__}) ({_fix(settings.name)})") from None
+    if not isinstance(man, dict) or man.get("format") != F.FORMAT:
+        raise DatasetError(f"{path}: not a uwrl dataset manifest ({_fix(settings.name)})")
+    if man.get("config_hash") != config_hash(settings):
+        old, new = _flat(man.get("content_config", {})), _flat(settings.content_config())
+        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        shown = ", ".join(f"{k}: {old.get(k)!r} -> {new.get(k)!r}" for k in diff[:3]) + (" ..." if len(diff) > 3 else "")
+        raise DatasetError(f"{d} was recorded with a different dataset config ({shown or 'format changed'}) "
+                           f"({_fix(settings.name)})")
+    missing = [f["path"] for f in man.get("files", []) if not (d / f["path"]).is_file()]
+    if missing:
+        raise DatasetError(f"{d}: {len(missing)} file(s) of the manifest are missing, e.g. {missing[0]} "
+                           f"(fix: re-record it: make dataset DATASET={settings.name} ARGS=\"overwrite=true\")")
+    return man
+
+
+def ensure_dataset(cfg: Any, root: str | Path | None = None, workers: int = 1, progress: bool = True,
+                   overwrite: bool = False) -> Path:
+    """The directory of the config's dataset, recorded first when missing (or ``overwrite``).
+
+    ``cfg``: the root config (its ``dataset`` node), a dataset node / mapping, or DatasetSettings.
+    A dataset on disk made with other settings is a one-line :class:`DatasetError` (a new name or
+    ``overwrite=true`` is the fix), never silently used.
+    """
+    import fcntl
+
+    settings = settings_from(cfg)
+    d = dataset_dir(settings.name, root)
+    if not overwrite and (d / "manifest.json").is_file():
+        check_manifest(settings, d)
+        return d
+    d.parent.mkdir(parents=True, exist_ok=True)
+    with open(d.parent / f".{d.name}.lock", "w") as lock:     # sweep jobs: one records, the others wait for it
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if (d / "manifest.json").is_file() and not overwrite:
+            check_manifest(settings, d)
+            return d
+        if not overwrite and d.exists() and any(d.iterdir()):
+            raise DatasetError(f"{d} exists but has no manifest.json (not a finished uwrl dataset) "
+                               f"(fix: move it away, or re-record: make dataset DATASET={settings.name} ARGS=\"overwrite=true\")")
+        return _record_and_index(settings, d, workers, progress)
+
+
+def _record_and_index(settings: DatasetSettings, d: Path, workers: int, progress: bool) -> Path:
+    planned = settings.planned_frames()
+    print(f"dataset {settings.name}: recording {sum(planned.values())} frames "
+          f"({', '.join(f'{k} {v}' for k, v in planned.items())}) into {d}", file=sys.stderr, flush=True)
+    man = record_dataset(settings, d, workers=workers, progress=progress)
+    from .index import build_index
+
+    build_index(d)          # the reader's random-access index, once, now
+    print(f"dataset {settings.name}: {man['frames_total']} frames, {man['bytes_total'] / 1e6:.1f} MB in "
+          f"{man['record_seconds']:.0f} s", file=sys.stderr, flush=True)
+    return d

@@ -1,0 +1,53 @@
+"""What every perception network tells its checkpoint and its users."""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar
+
+from torch import Tensor, nn
+
+__all__ = ["PerceptionNet"]
+
+
+class PerceptionNet(nn.Module):
+    """Base of the registered perception models.
+
+    * ``name``: the ``perception=<name>`` key; ``settings_cls``: its settings dataclass.
+    * ``output_kind`` / ``output_units``: ``depth`` in ``m`` or ``transmission`` in ``1``.
+    * ``monocular``: depth known only up to scale (a fixed scale factor goes in the checkpoint).
+    * ``compute_loss(**batch) -> (loss, {name: float})`` for the trainer, ``predict(rgb01, **camera)``
+      for the user: (B, 3, H, W) RGB in [0, 1] → (B, 1, H, W) in ``output_units``
+      (a monocular model's depth before its scale factor).
+    """
+
+    name: ClassVar[str] = ""
+    settings_cls: ClassVar[type] = object
+    output_kind: ClassVar[str] = "depth"
+    output_units: ClassVar[str] = "m"
+    monocular: ClassVar[bool] = False
+    camera_keys: ClassVar[tuple[str, ...]] = ()   # what ``predict`` needs from the checkpoint's camera
+
+    def __init__(self, settings: Any = None):
+        super().__init__()
+        self.settings = settings if settings is not None else self.settings_cls()
+
+    # normalisation of [0, 1] RGB (stored in the checkpoint for other users)
+    def input_normalisation(self) -> dict[str, Any]:
+        s = self.settings
+        mean, std = float(getattr(s, "norm_mean", 0.0)), float(getattr(s, "norm_std", 1.0))
+        return {"range": [0.0, 1.0], "mean": [mean] * 3, "std": [std] * 3, "layout": "B3HW RGB float32"}
+
+    def normalise(self, rgb01: Tensor) -> Tensor:
+        s = self.settings
+        return (rgb01 - getattr(s, "norm_mean", 0.0)) / getattr(s, "norm_std", 1.0)
+
+    def input_size(self) -> list[int] | None:
+        """[height, width] the model was trained at (None: any size)."""
+        s = self.settings
+        return [int(s.height), int(s.width)] if hasattr(s, "height") else None
+
+    def settings_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self.settings)
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())

@@ -1,0 +1,153 @@
+"""GeoNet of seed 000: monocular depth and ego-motion learned from video by view synthesis.
+
+* ``DepthNet``: hourglass, ResNet18 encoder + the skip-connected decoder, sigmoid disparity at
+  3 scales mapped to depth in ``[min_depth, max_depth]`` (Monodepth2's disp_to_depth).
+* ``PoseNet``: 7 stride-2 convolutions (16-32-64-128-256-256-256, kernels 7-5-3-3-3-3-3,
+  SfMLearner's pose net) + a 1×1 conv to 6 per source frame, averaged over space and
+  scaled by 0.01; input: the target and its source frames stacked on channels.
+* loss (DESIGN.md §4, seed 000 eqs. 1-3) on a triplet (t-1, t, t+1), per scale j:
+  ``min over sources of [α1·L1 + α2·(1 - SSIM)/2]`` per pixel (Monodepth2's minimum
+  reprojection; one source is no minimum) ``+ α3/2^j·edge-aware smoothness`` of the
+  mean-normalised disparity, summed over j = 0..2; α = (0.8, 0.1, 0.1).
+
+Depth comes out without a scale (monocular): metrics use per-image median scaling; the closed
+loop uses the fixed scale factor stored in the checkpoint.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from .base import PerceptionNet
+from .decoder import DepthDecoder
+from .geometry import inverse_warp, pose_vec_to_mat, scale_intrinsics
+from .losses import edge_aware_smoothness, photometric_error
+from .resnet import ResNet18Encoder
+from .settings import GeoNetSettings
+
+__all__ = ["DepthNet", "PoseNet", "GeoNet", "disp_to_depth"]
+
+
+def disp_to_depth(disp: Tensor, min_depth: float, max_depth: float) -> Tensor:
+    """Sigmoid output in [0, 1] → depth in [min_depth, max_depth] (linear in inverse depth)."""
+    min_disp, max_disp = 1.0 / max_depth, 1.0 / min_depth
+    return 1.0 / (min_disp + (max_disp - min_disp) * disp)
+
+
+class DepthNet(nn.Module):
+    """RGB (normalised) → sigmoid disparities at ``scales`` (finest first)."""
+
+    def __init__(self, scales: Sequence[int] = (0, 1, 2), in_channels: int = 3, out_channels: int = 1):
+        super().__init__()
+        self.encoder = ResNet18Encoder(in_channels)
+        self.decoder = DepthDecoder(self.encoder.num_ch_enc, scales, out_channels)
+
+    def forward(self, x: Tensor) -> list[Tensor]:
+        return self.decoder(self.encoder(x), x.shape[-2:])
+
+
+class PoseNet(nn.Module):
+    """``num_frames`` stacked frames (target first) → (B, num_frames-1, 6) pose vectors
+    ``[tx, ty, tz, r1, r2, r3]``, target → each source."""
+
+    WIDTHS = (16, 32, 64, 128, 256, 256, 256)
+    KERNELS = (7, 5, 3, 3, 3, 3, 3)
+
+    def __init__(self, num_frames: int = 2, scale: float = 0.01):
+        super().__init__()
+        self.num_sources = num_frames - 1
+        self.scale = scale
+        layers, cin = [], 3 * num_frames
+        for w, k in zip(self.WIDTHS, self.KERNELS):
+            layers += [nn.Conv2d(cin, w, k, stride=2, padding=k // 2), nn.ReLU(inplace=True)]
+            cin = w
+        self.convs = nn.Sequential(*layers)
+        self.pose = nn.Conv2d(cin, 6 * self.num_sources, 1)
+
+    def forward(self, x: Tensor) -> Tensor:
+        out = self.pose(self.convs(x)).mean((2, 3))
+        return self.scale * out.view(-1, self.num_sources, 6)
+
+
+class GeoNet(PerceptionNet):
+    name = "geonet"
+    settings_cls = GeoNetSettings
+    monocular = True
+
+    def __init__(self, settings: GeoNetSettings | None = None):
+        super().__init__(settings)
+        s = self.settings
+        self.scales = tuple(range(s.num_scales))
+        self.depth_net = DepthNet(self.scales)
+        self.pose_net = PoseNet(num_frames=2, scale=s.pose_scale)
+
+    # ---------------------------------------------------------------- inference
+    def disparities(self, rgb01: Tensor) -> list[Tensor]:
+        return self.depth_net(self.normalise(rgb01))
+
+    def to_depth(self, disp: Tensor) -> Tensor:
+        return disp_to_depth(disp, self.settings.min_depth, self.settings.max_depth)
+
+    def predict(self, rgb01: Tensor, **camera) -> Tensor:
+        """Full-resolution depth (B, 1, H, W), before the checkpoint's scale factor."""
+        return self.to_depth(self.disparities(rgb01)[0])
+
+    def forward(self, rgb01: Tensor) -> Tensor:
+        return self.predict(rgb01)
+
+    def poses(self, target: Tensor, sources: Sequence[Tensor]) -> list[Tensor]:
+        """(B, 4, 4) transforms target → each source."""
+        nt = self.normalise(target)
+        return [pose_vec_to_mat(self.pose_net(torch.cat([nt, self.normalise(src)], 1))[:, 0], self.settings.rotation)
+                for src in sources]
+
+    # ---------------------------------------------------------------- training
+    def compute_loss(self, target: Tensor, sources: Sequence[Tensor] | Tensor, K: Tensor, **_) -> tuple[Tensor, dict]:
+        """``target`` (B, 3, H, W) frame t, ``sources`` its neighbours (a list, or (B, S, 3, H, W)),
+        ``K`` (B, 3, 3) intrinsics at this resolution; images RGB in [0, 1]."""
+        if isinstance(sources, Tensor) and sources.dim() == 5:
+            sources = list(sources.unbind(1))
+        s = self.settings
+        h, w = target.shape[-2:]
+        disps = self.disparities(target)
+        Ts = self.poses(target, sources)
+        total = target.new_zeros(())
+        logs: dict[str, float] = {}
+        for j, disp in zip(self.scales, disps):
+            if s.upsample_to_full or j == 0:
+                d, tgt, srcs, Kj = F.interpolate(disp, size=(h, w), mode="bilinear", align_corners=False), target, sources, K
+            else:
+                size = tuple(disp.shape[-2:])
+                d, Kj = disp, scale_intrinsics(K, (h, w), size)
+                tgt = F.interpolate(target, size=size, mode="area")
+                srcs = [F.interpolate(x, size=size, mode="area") for x in sources]
+            photo = self.photometric(tgt, srcs, self.to_depth(d), Ts, Kj)
+            norm_disp = disp / (disp.mean((2, 3), keepdim=True) + 1e-7)
+            smooth = edge_aware_smoothness(norm_disp, target)
+            total = total + photo + s.smooth_weight / 2 ** j * smooth
+            logs[f"photo/{j}"] = float(photo.detach())
+            logs[f"smooth/{j}"] = float(smooth.detach())
+        logs["loss"] = float(total.detach())
+        return total, logs
+
+    def photometric(self, target: Tensor, sources: Sequence[Tensor], depth: Tensor, Ts: Sequence[Tensor],
+                    K: Tensor) -> Tensor:
+        """Mean over pixels of the per-pixel photometric error, its minimum over the sources
+        (one source: that source's error)."""
+        errs = []
+        masks = []
+        for src, T in zip(sources, Ts):
+            warped, valid = inverse_warp(src, depth, T, K, self.settings.padding)
+            errs.append(photometric_error(warped, target, self.settings.l1_weight, self.settings.ssim_weight))
+            masks.append(valid)
+        err = torch.cat(errs, 1)
+        if self.settings.mask_out_of_view:
+            valid = torch.cat(masks, 1)
+            err = torch.where(valid, err, torch.full_like(err, 1e4))
+            per_pixel = err.min(1, keepdim=True).values
+            seen = valid.any(1, keepdim=True)
+            return (per_pixel * seen).sum() / seen.sum().clamp(min=1)
+        return err.min(1, keepdim=True).values.mean()
