@@ -391,3 +391,19 @@ def test_body_wrench_reproduces_fossen_acceleration_on_a_rigid_body(rov):
     w0 = model.body_wrench(np.zeros((1, 6)), np.zeros((1, 6)), np.zeros((1, 6)))[0]
     expected = (rov.weight - rov.buoyancy) * rov.mass / (rov.mass + rov.added_mass[2])
     np.testing.assert_allclose(w0, [0, 0, expected, 0, 0, 0], atol=1e-12)
+
+
+def test_single_vehicle_accel_equals_the_batched_one(rov, g500):
+    """accel_one (plain floats, the PyBullet backend's per-physics-step path) == accel to 1e-12,
+    with and without a current, off-diagonal mass matrix (Girona 500: CG below CO) included."""
+    rng = np.random.default_rng(7)
+    for p in (rov, g500):
+        model = FossenModel(p, n=1)
+        for k in range(200):
+            eta = np.r_[rng.standard_normal(3), rng.uniform(-1.5, 1.5, 3)]
+            nu, tau = rng.standard_normal(6), 30.0 * rng.standard_normal(6)
+            vc = 0.4 * rng.standard_normal(3) if k % 2 else None
+            ref = model.accel(eta, nu, tau, vc)[0]
+            got = model.accel_one(F.euler_to_rotmat(eta[3:]).tolist(), nu.tolist(), tau.tolist(),
+                                  None if vc is None else vc.tolist())
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)

@@ -168,3 +168,25 @@ def test_optional_effects_off_by_default_and_seeded():
     assert np.allclose(at_zero, rgb / 255.0, atol=1e-6)
     with pytest.raises(ValueError):
         underwater(rgb, rng_m, "coastal_3C", snow)                    # needs a seeded rng
+
+
+def test_imager_and_view_list_equal_the_reference_functions():
+    """UnderwaterImager (channel-first, reused buffers) == to_uint8(underwater(...)) bit for bit, and
+    Camera.view_list == view_matrix as PyBullet's column-major list."""
+    from uwrl.sim.optics import UnderwaterImager, to_uint8
+
+    rng = np.random.default_rng(3)
+    rgba = rng.integers(0, 256, (33, 65, 4), dtype=np.uint8)
+    rng_m = rng.uniform(0.05, 40.0, (33, 65)).astype(np.float32)
+    hit = rng.random((33, 65)) < 0.8
+    for water in ("jerlov_I", "turbid_harbour"):
+        ref = to_uint8(underwater(rgba[..., :3], rng_m, water, hit=hit)["image"])
+        out = np.empty((3, 33, 65), np.uint8)
+        UnderwaterImager(water, None, 33, 65)(rgba.transpose(2, 0, 1)[:3], rng_m, out, hit=hit)
+        assert np.array_equal(out, ref.transpose(2, 0, 1))
+    cam = Camera(CameraConfig(mount_position=MOUNT, mount_rpy=(0.1, -0.2, 0.3)))
+    for _ in range(20):
+        q = rng.standard_normal(4)
+        pos = 5 * rng.standard_normal(3)
+        np.testing.assert_allclose(cam.view_list(pos, q), cam.view_matrix(pos, q / np.linalg.norm(q)).T.ravel(),
+                                   atol=1e-12)

@@ -120,3 +120,46 @@ def test_render_outputs(uw):
         assert oa["transmission_rgb"].shape == (84, 84, 3) and oa["depth"].dtype == np.float32
         assert a.vehicle_id not in np.unique(oa["segmentation"])     # the hull is invisible to its camera
         assert set(np.unique(oa["segmentation"])) - {-1} <= set(a.body_to_obstacle)
+
+
+@pytest.mark.parametrize("std", [0.0, 0.1])
+def test_pybullet_path_follows_the_batched_model_in_a_current(uw, std):
+    """Constant, then mean + Gauss-Markov current, same seed on both sides: the current is drawn per
+    physics step in the same order, so the paths agree as closely as without one."""
+    from uwrl.sim.current import CurrentModel
+
+    cmd = [0.5, 0.4, 0.2, 0.2, 0.3]
+    mean, tau, seed = (0.2, -0.15, 0.05), 2.0, 3
+    eta0, nu0 = [0.0, 0.0, 2.0, 0.05, -0.03, 0.2], [0.1, 0.0, 0.05, 0.0, 0.0, 0.1]
+    cfg = uw.UnderwaterConfig(vehicle="girona500", scene=EMPTY, current_mean=mean, current_std=std, current_tau=tau,
+                              seed=seed)
+    with uw.UnderwaterSim(cfg) as sim:
+        sim.reset(eta=eta0, nu=nu0)
+        ref = FossenModel(load_vehicle("girona500"), n=1, current=CurrentModel(1, mean, std, tau, rng=seed))
+        ref.reset(eta=eta0, nu=nu0)
+        for _ in range(60):
+            sim.step(cmd)
+            ref.step(np.asarray(cmd)[None])
+            assert np.linalg.norm(sim.position - ref.position[0]) < 0.01
+        np.testing.assert_allclose(sim.current_velocity, ref.current_velocity[0], atol=1e-12)
+        assert np.allclose(sim.nu, ref.nu[0], atol=0.01)
+
+
+@pytest.mark.parametrize("optics, segmentation", [({}, True), ({}, False),
+                                                  ({"forward_scatter": 0.3, "noise_std": 0.02, "marine_snow": 20}, False)])
+def test_observe_gives_the_render_numbers_channel_first(uw, optics, segmentation):
+    """The env's fast path (observe: reused buffers, plane by plane) == render()'s outputs."""
+    cfg = uw.UnderwaterConfig(camera=dict(width=104, height=32, segmentation=segmentation), water="coastal_3C",
+                              optics=optics, seed=2_000_001)
+    with uw.UnderwaterSim(cfg) as a, uw.UnderwaterSim(cfg) as b:
+        for sim in (a, b):
+            sim.set_state([0.3, 0.2, 2.5, 0.05, -0.1, 0.4])
+        ref = a.render()
+        rgb, clean = np.empty((3, 32, 104), np.uint8), np.empty((3, 32, 104), np.uint8)
+        depth = np.empty((32, 104), np.float32)
+        b.observe(rgb, depth)
+        b.observe(clean, source="clean", position=b.position, quat=b.quat)
+        assert np.array_equal(rgb, ref["underwater"].transpose(2, 0, 1))      # optics rng drawn the same way
+        assert np.array_equal(clean, ref["rgb"].transpose(2, 0, 1))
+        assert np.array_equal(depth, ref["depth"])
+        assert (~ref["hit"]).any() and ref["hit"].any()                       # open water and obstacles in view

@@ -2,6 +2,11 @@
 # Seed 004 as published: Girona 500-like AUV, 12-d state, 5 thruster commands, the seed's reward,
 # A2C (Stable Baselines' defaults: 5-step rollouts over parallel envs, RMSprop 7e-4) and its
 # six-stage (beta, beta_max) curriculum, 1 M frames per stage, 6 M frames in all, bound 4.35 m.
+# A bound exit is not a terminal state: the seed writes "the state of the AUV ... [was] reset to
+# random values and the training proceeded", i.e. no episode end for the learner, so the value
+# bootstraps through it (bound_exit: truncate). Read as a termination instead, leaving the bound
+# ends the -10 rewards and A2C learns to leave: 3.83 m final distance on the test waypoints,
+# 4.36 m on the seed's test (seed 0, 6 M frames; task.bound_exit=terminate reproduces it).
 defaults:
   - /scenarios@trainer.scenarios: auv_waypoint_seed
   - override /sim: fossen
@@ -18,6 +23,7 @@ task:
   bound: 4.35
   waypoint_mode: random
   waypoint_radius: 3.0
+  bound_exit: truncate
 trainer:
   total_frames: 6000000
   num_envs: 16

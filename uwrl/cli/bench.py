@@ -6,8 +6,10 @@ on ``uwrl/ArmReach-v0`` with the same network, batch, buffer, target update and 
 per environment frame, in one run; the underwater obstacle env (PyBullet + Fossen, one vehicle
 per process) steps/s without camera and with the camera at 416x128 and 84x84, one fresh render
 per control step, each against the bare ``getCameraImage`` call at the same size in the same
-run, and with 1 and 2 environments in parallel processes. Every row names its settings and the
-machine."""
+run (interleaved with the env's steps, at the poses the env renders), and with 1 and 2
+environments in parallel processes. Every row names its settings and the machine, whose load
+average is recorded: on a machine shared with other jobs the rates, and the parallel scaling
+most, are not the machine's."""
 from __future__ import annotations
 
 import argparse
@@ -33,7 +35,8 @@ def machine() -> dict:
         cpu = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "torch": torch.__version__, "python": platform.python_version()}
+    return {"cpu": cpu, "cores": os.cpu_count(), "torch": torch.__version__, "python": platform.python_version(),
+            "load_avg_1_5_15min": [round(x, 2) for x in os.getloadavg()]}
 
 
 def _rate(step, frames_per_call: int, min_s: float) -> float:
@@ -80,6 +83,29 @@ def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
     return rows
 
 
+def bench_waypoint(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
+    """The state-only AUV waypoint core: many Girona 500s in one batched Fossen model (RK4)."""
+    from uwrl.envs.underwater_waypoint import WaypointBatch, WaypointSettings
+
+    rng = np.random.default_rng(0)
+    s = WaypointSettings()
+    rows = []
+    for n in sizes:
+        core = WaypointBatch(n, s, seed=0)
+        core.reset()
+
+        def step(core=core, n=n):
+            _, _, term, trunc, _ = core.step(rng.uniform(-1, 1, (n, core.n_thrusters)))
+            done = term | trunc
+            if done.any():
+                core.reset(done)
+
+        rows.append({"bench": "AUV waypoint env, batched Fossen model", "arms": n, "frames_per_s": _rate(step, n, min_s),
+                     "settings": f"{s.vehicle}, {s.physics_hz:g} Hz RK4, {s.control_period:g} s control, "
+                                 f"random thrust, resets included, 1 process"})
+    return rows
+
+
 OPTICS_ON = {"forward_scatter": 0.3, "blur_sigma_px": 1.5, "noise_std": 0.02, "marine_snow": 40}
 
 
@@ -101,18 +127,44 @@ def _obstacle_stepper(core, rng):
     return step
 
 
-def _bare_render(core):
-    """The bare PyBullet call at the env's camera size and present pose: the floor of a camera step."""
+def _camera_rates(core, rng, min_s: float) -> tuple[float, float, int]:
+    """(env steps/s, bare getCameraImage calls/s, steps) measured interleaved in one loop: each env
+    step (physics, controller, collision check, render, water model, observation, any reset) is
+    followed by the bare PyBullet call -- the same size, renderer, flags, light, projection, scene
+    and client as the env's camera -- at the pose the env has just rendered, view matrix built
+    outside the timer. So both rates see the same poses (the cost of a TinyRenderer frame depends
+    on what is in view: ~10 % between the start pose and the poses visited) and the same machine
+    load."""
     import pybullet as p
 
-    sim, cam = core.sims[0], core.camera
-    view = cam.view_matrix(sim.position, sim.quat).T.ravel().tolist()
-    proj, light, c = cam._proj_list, cam._light, sim.client
+    cam = core.camera
+    flags = 0 if cam.cfg.segmentation else p.ER_NO_SEGMENTATION_MASK
+    step = _obstacle_stepper(core, rng)
 
-    def render():
-        p.getCameraImage(cam.width, cam.height, view, proj, lightDirection=light, renderer=p.ER_TINY_RENDERER,
-                         flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=c)
-    return render
+    def bare() -> float:
+        view = cam.view_list(core.pos[0], core.quat[0])
+        t0 = time.perf_counter()
+        p.getCameraImage(cam.width, cam.height, view, cam._proj_list, lightDirection=cam._light,
+                         renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=core.sims[0].client)
+        return time.perf_counter() - t0
+
+    step()   # warm-up
+    bare()
+    n, t_env, t_bare, t_start = 0, 0.0, 0.0, time.perf_counter()
+    while time.perf_counter() - t_start < 2 * min_s or n < 5:
+        t0 = time.perf_counter()
+        step()
+        t_env += time.perf_counter() - t0
+        t_bare += bare()
+        n += 1
+    return n / t_env, n / t_bare, n
+
+
+def _threads() -> int:
+    try:
+        return int(next(ln.split()[1] for ln in open("/proc/self/status") if ln.startswith("Threads:")))
+    except (OSError, StopIteration):
+        return -1
 
 
 def _obstacle_worker(args):
@@ -123,19 +175,19 @@ def _obstacle_worker(args):
     for _ in range(10):
         step()
     barrier.wait()
-    n, t0 = 0, time.perf_counter()
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < min_s:
         step()
         n += 1
-    return n, time.perf_counter() - t0
+    return n, time.perf_counter() - t0, t0, _threads(), (time.process_time() - c0) / n
 
 
-def _parallel_rate(procs: int, min_s: float) -> float:
+def _parallel_rate(procs: int, min_s: float) -> dict:
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
     keep = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-    os.environ.update({k: "1" for k in keep})     # inherited by the spawned workers: one thread each
+    os.environ.update({k: "1" for k in keep})     # inherited by the spawned workers before they import numpy
     try:
         with ctx.Manager() as manager, ctx.Pool(procs) as pool:
             barrier = manager.Barrier(procs)
@@ -143,7 +195,12 @@ def _parallel_rate(procs: int, min_s: float) -> float:
     finally:
         for k, v in keep.items():
             os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
-    return sum(n / t for n, t in out)
+    starts = [o[2] for o in out]   # perf_counter is system-wide (CLOCK_MONOTONIC): the windows overlap
+    # CPU time per step: with other load on the machine the wall rates do not show the scaling, but a
+    # CPU time per step that does not grow from 1 to 2 processes says the two do not slow each other
+    return {"steps_per_s": sum(n / t for n, t, *_ in out), "threads": max(o[3] for o in out),
+            "start_skew_s": max(starts) - min(starts), "window_s": min(o[1] for o in out),
+            "cpu_ms_per_step": [round(1e3 * o[4], 3) for o in out]}
 
 
 def bench_obstacle(min_s: float = 3.0) -> list[dict]:
@@ -163,25 +220,29 @@ def bench_obstacle(min_s: float = 3.0) -> list[dict]:
     core.close()
     for w, h in ((416, 128), (84, 84)):
         core = _obstacle_core(w, h)
-        bare = _rate(_bare_render(core), 1, min_s)
+        fps, bare, n = _camera_rates(core, rng, min_s)
         rows.append({"bench": f"bare getCameraImage {w}x{h}", "steps_per_s": bare,
-                     "settings": "PyBullet TinyRenderer, no segmentation mask, same scene and process"})
-        fps = _rate(_obstacle_stepper(core, rng), 1, min_s)
+                     "settings": "PyBullet TinyRenderer, no segmentation mask, same scene, process and poses as the "
+                                 "env row below (interleaved with its steps)"})
         rows.append({"bench": f"obstacle env, camera {w}x{h}", "steps_per_s": fps, "ratio_to_bare_render": fps / bare,
-                     "settings": setting + "; uint8 RGB, water attenuation on; blur, noise and snow off"})
+                     "steps": n, "settings": setting + "; uint8 RGB, water attenuation on; blur, noise and snow off"})
         core.close()
         core = _obstacle_core(w, h, optics=OPTICS_ON)
-        fps = _rate(_obstacle_stepper(core, rng), 1, min_s)
+        fps, bare_on, n = _camera_rates(core, rng, min_s)
         rows.append({"bench": f"obstacle env, camera {w}x{h}, blur+noise+snow", "steps_per_s": fps,
-                     "ratio_to_bare_render": fps / bare,
+                     "ratio_to_bare_render": fps / bare_on, "bare_render_steps_per_s": bare_on, "steps": n,
                      "settings": setting + f"; optics {OPTICS_ON}"})
         core.close()
     one = _parallel_rate(1, min_s)
     two = _parallel_rate(2, min_s)
-    rows.append({"bench": "obstacle env, 1 process, camera 416x128", "steps_per_s": one,
-                 "settings": setting + "; spawned process, 1 numpy/BLAS thread"})
-    rows.append({"bench": "obstacle env, 2 processes, camera 416x128", "steps_per_s": two, "scaling_to_1": two / one,
-                 "settings": setting + "; total of 2 spawned processes, 1 numpy/BLAS thread each"})
+    rows.append({"bench": "obstacle env, 1 process, camera 416x128", **one,
+                 "settings": setting + "; spawned process, OMP/OpenBLAS/MKL threads 1 (threads = the process's OS threads)"})
+    rows.append({"bench": "obstacle env, 2 processes, camera 416x128", **two,
+                 "scaling_to_1": two["steps_per_s"] / one["steps_per_s"],
+                 # what 2 otherwise idle cores would give if only the per-step CPU time counted
+                 "scaling_from_cpu_time": 2 * one["cpu_ms_per_step"][0] / float(np.mean(two["cpu_ms_per_step"])),
+                 "settings": setting + "; total of 2 spawned processes started together (barrier), overlapping "
+                             "windows, OMP/OpenBLAS/MKL threads 1 each"})
     return rows
 
 
@@ -258,7 +319,8 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-obstacle", action="store_true", help="no underwater obstacle env rows")
     ap.add_argument("--obstacle-only", action="store_true", help="the underwater obstacle env rows only")
     a = ap.parse_args(argv)
-    rows = [] if a.obstacle_only else bench_env()
+    load_before = [round(x, 2) for x in os.getloadavg()]
+    rows = [] if a.obstacle_only else bench_env() + bench_waypoint()
     if not a.skip_obstacle:
         rows += bench_obstacle()
     if not a.skip_train and not a.obstacle_only:
@@ -269,10 +331,12 @@ def main(argv=None) -> int:
             r["ratio_to_sb3"] = r["frames_per_s"] / sb3["frames_per_s"]
             rows.append(r)
     info = machine()
+    info["load_avg_at_start"] = load_before   # other processes' load: the rates are only comparable when it is ~0
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps({"machine": info, "train_settings": TRAIN, "rows": rows}, indent=2))
-    print(f"\nuwrl bench on {info['cpu']} ({info['cores']} cores), torch {info['torch']}")
-    print(f"  {'bench':<52} {'arms':>5} {'frames/s':>10} {'ratio':>7}")
+    print(f"\nuwrl bench on {info['cpu']} ({info['cores']} cores), torch {info['torch']}, "
+          f"load average {load_before[0]} at start, {info['load_avg_1_5_15min'][0]} at end")
+    print(f"  {'bench':<52} {'envs':>5} {'frames/s':>10} {'ratio':>7}")
     for r in rows:
         ratio = next((r[k] for k in ("ratio_to_one_by_one", "ratio_to_sb3", "ratio_to_bare_render", "scaling_to_1") if k in r), None)
         rate = r.get("frames_per_s", r.get("steps_per_s"))

@@ -51,7 +51,6 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from uwrl.sim.frames import euler_to_rotmat
 from uwrl.sim.hydrodynamics import coriolis_added, coriolis_rb, damping
 from uwrl.sim.mapping import dataclass_from_mapping
 from uwrl.sim.thrusters import ThrusterModel
@@ -166,8 +165,9 @@ class VelocityController:
         eta = np.asarray(eta, np.float64).reshape(self.n, 6)
         nu = np.asarray(nu, np.float64).reshape(self.n, 6)
         u_ref, r_ref = self._vec(surge, "surge"), self._vec(yaw_rate, "yaw_rate")
-        R = euler_to_rotmat(eta[:, 3:6])
-        down_b = R[:, 2, :]                                   # world down in body axes (R^T e3)
+        phi, theta = eta[:, 3], eta[:, 4]
+        ct = np.cos(theta)                                    # world down in body axes: R^T e3 = row 3 of R(eta)
+        down_b = np.stack([-np.sin(theta), ct * np.sin(phi), ct * np.cos(phi)], 1)   # (Fossen eq. 2.18)
         z, z_dot = eta[:, 2], np.einsum("ni,ni->n", down_b, nu[:, :3])
         self.z_ref = np.where(np.isnan(self.z_ref), z, self.z_ref)
         w_ff = np.zeros(self.n)
@@ -201,12 +201,20 @@ class VelocityController:
         self._int = np.clip(self._int, -cap, cap)
         Md = self._Md
 
-        motion = np.zeros((self.n, 6))                          # surge, sway, yaw (scaled on saturation)
+        # C_RB(x) x + C_A(x) x of the commanded motion (feedforward) and of the measured one (Munk), in one call
+        rows = []
         if g.feedforward:
             nu_ff = np.zeros((self.n, 6))
             nu_ff[:, 0], nu_ff[:, 5] = u_ref, r_ref
-            motion += (coriolis_rb(self._m, self._rg, self._Ib, nu_ff) + coriolis_added(self._MA, nu_ff)
-                       + damping(self._dl, self._dq, nu_ff))
+            rows.append(nu_ff)
+        if g.munk_compensation:
+            rows.append(nu)
+        if rows:
+            X = rows[0] if len(rows) == 1 else np.concatenate(rows)
+            cor = coriolis_rb(self._m, self._rg, self._Ib, X) + coriolis_added(self._MA, X)
+        motion = np.zeros((self.n, 6))                          # surge, sway, yaw (scaled on saturation)
+        if g.feedforward:
+            motion += cor[:self.n] + damping(self._dl, self._dq, nu_ff)
         motion[:, 0] += Md[0] * (g.surge_p * e_u + g.surge_i * self._int[:, 0])
         motion[:, 1] += Md[1] * (g.sway_p * -nu[:, 1])
         motion[:, 5] += Md[5] * (g.yaw_p * e_r + g.yaw_i * self._int[:, 1])
@@ -219,7 +227,7 @@ class VelocityController:
         hold[:, 3] = Md[3] * (-g.roll_p * eta[:, 3] - g.roll_d * nu[:, 3])
         hold[:, 4] = Md[4] * (-g.pitch_p * eta[:, 4] - g.pitch_d * nu[:, 4])
         if g.munk_compensation:
-            hold[:, 3:5] += (coriolis_rb(self._m, self._rg, self._Ib, nu) + coriolis_added(self._MA, nu))[:, 3:5]
+            hold[:, 3:5] += cor[-self.n:, 3:5]
 
         f_hold, f_move = hold @ self._pinv_T, motion @ self._pinv_T
         # the hold part alone beyond a thruster's range: scale it down, no motion

@@ -277,32 +277,33 @@ class ObstacleBatch:
 
     # -- state ----------------------------------------------------------------------------------
     def _read(self, i: int) -> None:
-        sim = self.sims[i]
-        self.eta[i] = sim.eta
-        self.nu[i] = sim.nu
-        self.pos[i] = self.eta[i, :3]
-        self.quat[i] = sim.quat
+        eta, nu, quat = self.sims[i].state()
+        self.eta[i] = eta
+        self.nu[i] = nu
+        self.pos[i] = eta[:3]
+        self.quat[i] = quat
 
     def _render(self, i: int) -> None:
         s, sim = self.s, self.sims[i]
-        need_uw = s.observation != "depth" and s.rgb_source == "underwater"
-        out = sim.render() if need_uw else sim.camera.render(sim.client, self.pos[i], self.quat[i])
+        want_rgb, want_depth = s.observation != "depth", s.observation != "rgb"
         size = self.image_size
-        resize = size != (self.camera.width, self.camera.height)
-        if s.observation != "depth":
-            img = out["underwater"] if need_uw else out["rgb"]
-            if resize:
-                import cv2
+        if size == (self.camera.width, self.camera.height):     # straight into the observation arrays
+            sim.observe(self._rgb[i] if want_rgb else None, self._depth[i, 0] if want_depth else None,
+                        source=s.rgb_source, position=self.pos[i], quat=self.quat[i])
+            if want_depth:
+                np.clip(self._depth[i, 0], 0.0, self.camera.far, out=self._depth[i, 0])
+            return
+        import cv2
 
-                img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+        H, W = self.camera.height, self.camera.width
+        rgb = np.empty((3, H, W), np.uint8) if want_rgb else None
+        depth = np.empty((H, W), np.float32) if want_depth else None
+        sim.observe(rgb, depth, source=s.rgb_source, position=self.pos[i], quat=self.quat[i])
+        if want_rgb:
+            img = cv2.resize(np.ascontiguousarray(rgb.transpose(1, 2, 0)), size, interpolation=cv2.INTER_AREA)
             self._rgb[i] = img.transpose(2, 0, 1)
-        if s.observation != "rgb":
-            d = out["depth"]
-            if resize:
-                import cv2
-
-                d = cv2.resize(d, size, interpolation=cv2.INTER_AREA)
-            np.clip(d, 0.0, self.camera.far, out=self._depth[i, 0])
+        if want_depth:
+            np.clip(cv2.resize(depth, size, interpolation=cv2.INTER_AREA), 0.0, self.camera.far, out=self._depth[i, 0])
 
     @property
     def obs_key(self) -> str:

@@ -116,6 +116,8 @@ class Camera:
         self.R_body_opt = euler_to_rotmat(np.array(cfg.mount_rpy)) @ _R_BODY_OPT0
         self.mount = np.array(cfg.mount_position, np.float64)
         self._light = (np.array(cfg.light_direction_ned) * _FLIP).tolist()
+        self._mount_f = tuple(self.mount.tolist())
+        self._Rbo_f = tuple(tuple(r) for r in self.R_body_opt.tolist())
 
     @property
     def fx(self) -> float:
@@ -156,14 +158,56 @@ class Camera:
         V[:3, 3] = -rows @ p_pb
         return V
 
+    def view_list(self, position_ned, quat_ned) -> list[float]:
+        """``view_matrix(...).T.ravel().tolist()`` (PyBullet's column-major list) in plain floats: the
+        same formula without NumPy's per-call overhead on 3x3 arrays (~10 us instead of ~70 us)."""
+        x, y, z, w = (float(v) for v in quat_ned)
+        n = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x * n, y * n, z * n, w * n
+        xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+        R = ((1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)),
+             (2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)),
+             (2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)))
+        mx, my, mz = self._mount_f
+        px, py, pz = (float(v) for v in position_ned)
+        pc = [px + R[0][0] * mx + R[0][1] * my + R[0][2] * mz, py + R[1][0] * mx + R[1][1] * my + R[1][2] * mz,
+              pz + R[2][0] * mx + R[2][1] * my + R[2][2] * mz]
+        B = self._Rbo_f
+        Rc = [[R[i][0] * B[0][j] + R[i][1] * B[1][j] + R[i][2] * B[2][j] for j in range(3)] for i in range(3)]
+        p_pb = (pc[0], -pc[1], -pc[2])
+        # GL eye axes (x right, y up, z back) as rows, in the PyBullet world: optical x, -y, -z
+        rows = [(sgn * Rc[0][j], -sgn * Rc[1][j], -sgn * Rc[2][j]) for j, sgn in ((0, 1.0), (1, -1.0), (2, -1.0))]
+        t = [-(r[0] * p_pb[0] + r[1] * p_pb[1] + r[2] * p_pb[2]) for r in rows]
+        return [rows[0][0], rows[1][0], rows[2][0], 0.0, rows[0][1], rows[1][1], rows[2][1], 0.0,
+                rows[0][2], rows[1][2], rows[2][2], 0.0, t[0], t[1], t[2], 1.0]
+
     def raw_image(self, client: int, position_ned, quat_ned):
         """The bare ``getCameraImage`` call: (w, h, rgba, depth buffer, segmentation)."""
         import pybullet as p
 
         flags = 0 if self.cfg.segmentation else p.ER_NO_SEGMENTATION_MASK
         return p.getCameraImage(
-            self.width, self.height, self.view_matrix(position_ned, quat_ned).T.ravel().tolist(), self._proj_list,
+            self.width, self.height, self.view_list(position_ned, quat_ned), self._proj_list,
             lightDirection=self._light, renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=client)
+
+    def depth_and_hit(self, dbuf, seg, out: np.ndarray | None = None, fill_far: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Planar depth (H, W) float32 m (``far`` where nothing is hit) and hit (H, W) bool from the
+        raw depth buffer and segmentation (ignored when disabled). ``out``: a float32 (H, W) array
+        to write the depth into (no new 200 kB array per frame); ``fill_far=False`` leaves the
+        linearised buffer (~far, > 0) where nothing is hit, for callers that mask those pixels anyway."""
+        H, W = self.height, self.width
+        d = np.asarray(dbuf, np.float32).reshape(H, W)
+        if self.cfg.segmentation:
+            hit = np.asarray(seg).reshape(H, W) >= 0
+        else:   # the cleared buffer reads 1 - 6e-8 in float32; 1e-6 is within ~2 cm of far
+            hit = d < 1.0 - 1e-6
+        depth = np.empty((H, W), np.float32) if out is None else out
+        np.multiply(d, self.far - self.near, out=depth)     # linearize_depth, in place
+        np.subtract(self.far, depth, out=depth)
+        np.divide(self.far * self.near, depth, out=depth)
+        if fill_far:
+            np.copyto(depth, np.float32(self.far), where=~hit)
+        return depth, hit
 
     def render(self, client: int, position_ned, quat_ned) -> dict[str, np.ndarray]:
         """Render from a vehicle pose (NED CO position, FRD->NED quaternion xyzw).
@@ -174,23 +218,19 @@ class Camera:
         """
         _, _, rgba, dbuf, seg = self.raw_image(client, position_ned, quat_ned)
         H, W = self.height, self.width
-        dbuf = np.asarray(dbuf, np.float32).reshape(H, W)
-        depth = linearize_depth(dbuf, self.near, self.far)
-        if self.cfg.segmentation:
-            seg = np.asarray(seg, np.int32).reshape(H, W)
-            hit = seg >= 0
-        else:   # the cleared buffer reads 1 - 6e-8 in float32; 1e-6 is within ~2 cm of far
-            hit = dbuf < 1.0 - 1e-6
-        depth[~hit] = self.far
+        depth, hit = self.depth_and_hit(dbuf, seg)
+        rgb = np.empty((H, W, 3), np.uint8)
+        for c in range(3):   # per channel: one (H, W, 4) -> (H, W, 3) copy loops over 3-byte rows, ~4x slower
+            rgb[..., c] = np.asarray(rgba, np.uint8).reshape(H, W, 4)[..., c]
         out = {
-            "rgb": np.asarray(rgba, np.uint8).reshape(H, W, 4)[..., :3].copy(),
+            "rgb": rgb,
             "depth": depth,
             "range": depth * self.ray_norm,
             "hit": hit,
             "K": self.K.copy(),
         }
         if self.cfg.segmentation:
-            out["segmentation"] = seg
+            out["segmentation"] = np.asarray(seg, np.int32).reshape(H, W)
         p_ned, R_ned = self.pose(position_ned, quat_ned)
         out["camera_position_ned"] = p_ned
         out["camera_quat_ned"] = rotmat_to_quat(R_ned)

@@ -81,7 +81,7 @@ def cross(a, b) -> np.ndarray:
     """Batched cross product over the last axis (faster than np.cross for small rows)."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
     bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
     np.subtract(ay * bz, az * by, out=out[..., 0])

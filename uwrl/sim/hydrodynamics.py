@@ -135,6 +135,17 @@ def coriolis_added_matrix(p: VehicleParams, nu_r) -> np.ndarray:
     return C
 
 
+def _sparse_mv(rows, x) -> list[float]:
+    """Matrix (rows of (column, value) non-zeros) times vector x, in plain floats."""
+    out = []
+    for row in rows:
+        acc = 0.0
+        for j, c in row:
+            acc += c * x[j]
+        out.append(acc)
+    return out
+
+
 # ------------------------------------------------------------------------ model
 class FossenModel:
     """N vehicles of one type, integrated together.
@@ -189,6 +200,11 @@ class FossenModel:
         self._BT = self.thrusters.B.T  # (n_thr, 6)
         self._a_half = self.thrusters.decay(0.5 * self.dt)
         self._a_full = self.thrusters.decay(self.dt)
+        # the same constants as Python floats for accel_one (sparse rows: (column, value) of the non-zeros)
+        rows = lambda A: tuple(tuple((j, float(c)) for j, c in enumerate(r) if c != 0.0) for r in np.asarray(A))  # noqa: E731
+        self._one = (float(self._m), tuple(self._rg.tolist()), rows(self._Ib), rows(self._MA), rows(self._Minv_T.T),
+                     float(self._W - self._B), tuple((self._W * self._rg - self._B * self._rb).tolist()),
+                     tuple(self._dl.tolist()), tuple(self._dq.tolist()))
         # state
         self._pos = np.zeros((self.n, 3))
         self._quat = np.zeros((self.n, 4))
@@ -275,6 +291,41 @@ class FossenModel:
         rhs = rhs - coriolis_added(self._MA, nu_r) - damping(self._dl, self._dq, nu_r)
         rhs = rhs - restoring(self._W, self._B, self._rg, self._rb, R)
         return rhs @ self._Minv_T
+
+    def accel_one(self, R, nu, tau, current_world=None) -> list[float]:
+        """nu_dot (6 floats) of one vehicle: :meth:`accel`'s equations in plain Python floats.
+
+        R: body->NED rotation as 3 rows of 3 numbers; nu, tau: 6 numbers (body FRD, about CO);
+        current_world: 3 numbers (NED) or None. For one vehicle stepped in a Python loop (the
+        PyBullet backend, 12 calls per control step): the batched NumPy path spends ~100 us on
+        array overhead for n = 1, this ~10 us. Agrees with :meth:`accel` to rounding (tested).
+        """
+        m, (gx, gy, gz), Ib, MA, Minv, wb, (hx, hy, hz), dl, dq = self._one
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+        u, v, w, p, q, r = nu
+        # C_RB(nu) nu = [m (w x v + w x (w x r_g)); w x I_b w + m r_g x (w x v)]
+        cx, cy, cz = q * w - r * v, r * u - p * w, p * v - q * u
+        ox, oy, oz = q * gz - r * gy, r * gx - p * gz, p * gy - q * gx
+        ix, iy, iz = _sparse_mv(Ib, (p, q, r))
+        rhs = [tau[0] - m * (cx + (q * oz - r * oy)), tau[1] - m * (cy + (r * ox - p * oz)),
+               tau[2] - m * (cz + (p * oy - q * ox)),
+               tau[3] - ((q * iz - r * iy) + m * (gy * cz - gz * cy)),
+               tau[4] - ((r * ix - p * iz) + m * (gz * cx - gx * cz)),
+               tau[5] - ((p * iy - q * ix) + m * (gx * cy - gy * cx))]
+        if current_world is not None:     # nu_r = nu - (R^T v_c, 0); + M_A (-w x v_c_body, 0)
+            vx, vy, vz = current_world
+            bx, by, bz = r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz, r02 * vx + r12 * vy + r22 * vz
+            e = (-(q * bz - r * by), -(r * bx - p * bz), -(p * by - q * bx), 0.0, 0.0, 0.0)
+            rhs = [a + b for a, b in zip(rhs, _sparse_mv(MA, e))]
+            u, v, w = u - bx, v - by, w - bz
+        nr = (u, v, w, p, q, r)
+        a1x, a1y, a1z, a2x, a2y, a2z = _sparse_mv(MA, nr)
+        ca = (q * a1z - r * a1y, r * a1x - p * a1z, p * a1y - q * a1x,
+              (v * a1z - w * a1y) + (q * a2z - r * a2y), (w * a1x - u * a1z) + (r * a2x - p * a2z),
+              (u * a1y - v * a1x) + (p * a2y - q * a2x))
+        g = (wb * r20, wb * r21, wb * r22, hy * r22 - hz * r21, hz * r20 - hx * r22, hx * r21 - hy * r20)
+        rhs = [rhs[i] - ca[i] - (dl[i] + dq[i] * abs(nr[i])) * nr[i] + g[i] for i in range(6)]
+        return _sparse_mv(Minv, rhs)
 
     def _as_batch(self, a, width: int, what: str) -> np.ndarray:
         a = np.asarray(a, dtype=np.float64)

@@ -30,7 +30,7 @@ import yaml
 from .mapping import dataclass_from_mapping
 
 __all__ = ["WaterType", "OpticsConfig", "WATER_DIR", "available_waters", "load_water",
-           "transmission", "underwater", "gaussian_blur", "add_marine_snow", "to_uint8", "CHANNELS"]
+           "transmission", "underwater", "UnderwaterImager", "gaussian_blur", "add_marine_snow", "to_uint8", "CHANNELS"]
 
 WATER_DIR = Path(__file__).resolve().parents[2] / "conf" / "water"
 CHANNELS = {"r": 0, "g": 1, "b": 2}
@@ -116,8 +116,12 @@ def load_water(name: str | Path | Mapping[str, Any] | WaterType) -> WaterType:
 # ----------------------------------------------------------------------- image model
 def transmission(range_m: np.ndarray, beta) -> np.ndarray:
     """t = exp(-beta * range), (H, W) -> (H, W, 3) float32; range = inf gives 0."""
-    r = np.asarray(range_m, np.float32)[..., None]
-    return np.exp(-np.asarray(beta, np.float32) * r)
+    r = np.asarray(range_m, np.float32)
+    nb = -np.asarray(beta, np.float32)
+    t = np.empty(r.shape + (3,), np.float32)
+    for c in range(3):   # channel by channel: broadcasting over a last axis of 3 is ~4x slower
+        np.multiply(nb[c], r, out=t[..., c])
+    return np.exp(t, out=t)
 
 
 def gaussian_blur(img: np.ndarray, sigma: float) -> np.ndarray:
@@ -165,6 +169,57 @@ def add_marine_snow(img: np.ndarray, n: int, rng: np.random.Generator, radius_px
     return img + alpha[..., None] * (1.0 - img)
 
 
+class UnderwaterImager:
+    """:func:`underwater` then :func:`to_uint8` for one image size, channel-first and into reused
+    arrays: what a camera env needs each frame. Same numbers as ``to_uint8(underwater(...)["image"])``
+    (tested); with blur, noise or snow on it calls :func:`underwater` itself.
+
+    Why: at 416x128 the (H, W, 3) float pipeline makes NumPy loop over 3-element rows and allocate
+    ~0.6 MB temporaries per frame; plane by plane in two kept (H, W) buffers it takes about a
+    quarter of the time.
+    """
+
+    def __init__(self, water: WaterType | str | Mapping, cfg: OpticsConfig | Mapping | None, height: int, width: int):
+        self.water = load_water(water)
+        self.cfg = OpticsConfig.from_mapping(cfg)
+        self.shape = (int(height), int(width))
+        self.effects = (self.cfg.forward_scatter > 0 and self.cfg.blur_sigma_px > 0) or self.cfg.marine_snow > 0 \
+            or self.cfg.noise_std > 0
+        self._nb = [np.float32(-b) for b in np.asarray(self.water.beta, np.float32)]
+        self._A = [np.float32(a) for a in np.asarray(self.water.veiling_light, np.float32)]
+        self._r = np.empty(self.shape, np.float32)
+        self._t = np.empty(self.shape, np.float32)
+        self._img = np.empty(self.shape, np.float32)
+
+    def __call__(self, rgb_chw: np.ndarray, range_m: np.ndarray, out: np.ndarray, hit: np.ndarray | None = None,
+                 rng: np.random.Generator | None = None) -> np.ndarray:
+        """rgb_chw: (3, H, W) uint8, any strides (e.g. a view of PyBullet's RGBA buffer); range_m:
+        (H, W) m (inf = nothing hit); hit: optional (H, W) bool, False = at infinity whatever the
+        range; out: (3, H, W) uint8, returned."""
+        if self.effects:
+            img = underwater(np.moveaxis(rgb_chw, 0, -1), range_m, self.water, self.cfg, rng, hit=hit)["image"]
+            out[...] = np.moveaxis(to_uint8(img), -1, 0)
+            return out
+        if rgb_chw.dtype != np.uint8:
+            raise ValueError(f"optics: UnderwaterImager takes a uint8 image, got {rgb_chw.dtype} (fix: the render's uint8 RGB)")
+        r, t, img = self._r, self._t, self._img
+        np.copyto(r, range_m, casting="same_kind")
+        if hit is not None:
+            np.copyto(r, np.float32(np.inf), where=~np.asarray(hit, bool))
+        for c in range(3):
+            np.multiply(self._nb[c], r, out=t)     # t = exp(-beta r)
+            np.exp(t, out=t)
+            np.copyto(img, rgb_chw[c])             # J = rgb / 255
+            img /= 255.0
+            img -= self._A[c]                      # (J - A) t + A
+            img *= t
+            img += self._A[c]
+            img *= 255.0                           # to_uint8 = rint; no clip needed: (J - A) t + A lies in
+            np.rint(img, out=img)                  # [min(J, A), max(J, A)] up to rounding (-0.0 casts to 0)
+            np.copyto(out[c], img, casting="unsafe")
+        return out
+
+
 def to_uint8(img: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(np.asarray(img) * 255.0), 0, 255).astype(np.uint8)
 
@@ -193,10 +248,13 @@ def underwater(rgb: np.ndarray, range_m: np.ndarray, water: WaterType | str | Ma
         wb = 1.0 - np.exp(-np.float32(cfg.forward_scatter) * np.where(np.isfinite(r), r, 0.0))[..., None]
         direct += wb * (gaussian_blur(direct, cfg.blur_sigma_px) - direct)
         img = direct + A * (1.0 - t)
-    else:   # (J - A) t + A, in place: the same formula in three passes
-        img = J - A
+    else:   # (J - A) t + A, in place: the same formula in three passes, channel by channel (see transmission)
+        img = np.empty_like(J)
+        for c in range(3):
+            np.subtract(J[..., c], A[c], out=img[..., c])
         img *= t
-        img += A
+        for c in range(3):
+            img[..., c] += A[c]
     if cfg.marine_snow > 0 or cfg.noise_std > 0:
         if rng is None:
             raise ValueError("optics: marine_snow/noise_std need a seeded rng (fix: pass rng=np.random.default_rng(seed))")

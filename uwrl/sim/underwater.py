@@ -3,7 +3,8 @@
 PyBullet holds the rigid bodies (vehicle hull, scene obstacles), resolves contacts and renders
 the camera; the water is :class:`~uwrl.sim.hydrodynamics.FossenModel`. Every physics step the
 vehicle's state is read back from PyBullet and converted to NED/FRD (:mod:`uwrl.sim.frames`),
-``FossenModel.accel`` gives the Fossen acceleration nu_dot (full mass matrix with added mass,
+``FossenModel.accel_one`` (``accel``'s equations in plain floats: this loop runs 12 times a
+control step for one vehicle) gives the Fossen acceleration nu_dot (full mass matrix with added mass,
 Coriolis, damping, weight and buoyancy, current, thrusters), and the force and torque that give
 PyBullet's plain rigid body (mass m, inertia I) exactly that acceleration are applied before
 ``stepSimulation`` -- ``FossenModel.body_wrench`` written for PyBullet's integrator:
@@ -18,11 +19,17 @@ damping are off, so the only other forces are the contacts'.
   frame), axes FLU; the hull box is centred on CO. ``eta``/``nu`` are reported about CO.
 * Thrusters follow the model's first-order response (exact exponential per physics step).
 * The hull has no visual shape: the on-board camera never sees its own vehicle.
-* ``physics_hz / control_hz`` is a checked integer (``hydrodynamics.check_rates``).
+* ``physics_hz / control_hz`` is a checked integer (``hydrodynamics.check_rates``). Measured on the
+  obstacle task (20 Hz control, random seed-000 actions, 15 s episodes): 120 Hz physics stays within
+  1.4 cm (median 1.2 mm) of 240 Hz with the same contacts and episode ends, and costs ~40 % less
+  physics time; the default stays 240 Hz.
+* Camera envs use :meth:`UnderwaterSim.observe` (render()'s numbers, channel-first, into reused
+  buffers); :meth:`UnderwaterSim.render` returns every camera output.
 """
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping, Optional
 
@@ -32,11 +39,9 @@ from uwrl.registry import SIMS
 
 from .camera import Camera, CameraConfig
 from .current import CurrentModel
-from .frames import (
-    euler_to_quat, pybullet_to_ned, quat_ned_to_pybullet, quat_pybullet_to_ned, quat_to_euler, quat_to_rotmat,
-)
+from .frames import euler_to_quat, quat_ned_to_pybullet, quat_to_euler, quat_to_rotmat
 from .hydrodynamics import FossenModel, check_rates
-from .optics import OpticsConfig, load_water, to_uint8, underwater
+from .optics import OpticsConfig, UnderwaterImager, load_water, to_uint8, underwater
 from .scenes import Scene, SceneConfig, build_in_pybullet, generate_scene
 from .vehicles import load_vehicle
 
@@ -50,6 +55,40 @@ def _x(a, b) -> np.ndarray:
     a0, a1, a2 = a
     b0, b1, b2 = b
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _kinematics(pos, q_pb, lin, ang, acc, rg, h):
+    """PyBullet's base state -> the Fossen side, in plain floats (one vehicle, every physics step).
+
+    pos, q_pb, lin, ang: what getBasePositionAndOrientation / getBaseVelocity return (CG, FLU
+    orientation, world velocities); acc: the last world acceleration (CG linear, angular; NED);
+    rg: CG from CO (FRD); h: half a physics step. Returns (p_co, q, R, nu, w_s): CO position NED,
+    quaternion FRD -> NED (x, y, z, w) as stored (not renormalised), R body -> NED (3 rows, from the
+    normalised q), nu (6) body FRD at the pose's time, and omega as PyBullet stores it (world NED).
+
+    PyBullet's integrator is symplectic Euler (v += a dt, then x += v dt). Read as leapfrog, its
+    stored velocity is the one half a step before the pose, so the present velocity is the stored
+    one plus half a step of the last acceleration: that makes the coupling second order in dt
+    (first order otherwise), at no extra model evaluation.
+    """
+    x, y, z, w = q_pb[0], -q_pb[1], -q_pb[2], q_pb[3]         # FLU in (x north, y west, z up) -> FRD in NED
+    n = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
+    xn, yn, zn, wn = x * n, y * n, z * n, w * n
+    xx, yy, zz, xy, xz, yz, wx, wy, wz = xn * xn, yn * yn, zn * zn, xn * yn, xn * zn, yn * zn, wn * xn, wn * yn, wn * zn
+    r00, r01, r02 = 1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)
+    r10, r11, r12 = 2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)
+    r20, r21, r22 = 2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)
+    gx, gy, gz = rg
+    p_co = (pos[0] - (r00 * gx + r01 * gy + r02 * gz), -pos[1] - (r10 * gx + r11 * gy + r12 * gz),
+            -pos[2] - (r20 * gx + r21 * gy + r22 * gz))
+    sx, sy, sz = ang[0], -ang[1], -ang[2]
+    ex, ey, ez = sx + h * acc[3], sy + h * acc[4], sz + h * acc[5]
+    p_, q_, r_ = r00 * ex + r10 * ey + r20 * ez, r01 * ex + r11 * ey + r21 * ez, r02 * ex + r12 * ey + r22 * ez
+    ex, ey, ez = lin[0] + h * acc[0], -lin[1] + h * acc[1], -lin[2] + h * acc[2]
+    u = r00 * ex + r10 * ey + r20 * ez - (q_ * gz - r_ * gy)
+    v = r01 * ex + r11 * ey + r21 * ez - (r_ * gx - p_ * gz)
+    w_ = r02 * ex + r12 * ey + r22 * ez - (p_ * gy - q_ * gx)
+    return p_co, (x, y, z, w), ((r00, r01, r02), (r10, r11, r12), (r20, r21, r22)), (u, v, w_, p_, q_, r_), (sx, sy, sz)
 
 
 @dataclass
@@ -137,6 +176,9 @@ class UnderwaterSim:
         self.current = CurrentModel(1, cfg.current_mean, cfg.current_std, cfg.current_tau, rng=cfg.seed)
         self.camera = Camera(cfg.camera)
         self.water = load_water(cfg.water)
+        self._imager = UnderwaterImager(self.water, cfg.optics, self.camera.height, self.camera.width)
+        self._depth_buf = np.empty((self.camera.height, self.camera.width), np.float32)
+        self._range_buf = np.empty((self.camera.height, self.camera.width), np.float32)
         dims = self.params.extra.get("dimensions", {}) if isinstance(self.params.extra, Mapping) else {}
         self.hull_size = cfg.hull_size or (float(dims.get("length", 0.5)), float(dims.get("width", 0.5)),
                                            float(dims.get("height", 0.3)))
@@ -144,9 +186,10 @@ class UnderwaterSim:
         self._rg = np.array(self.params.r_g, np.float64)
         self._thrust = np.zeros(self.thrusters.n)
         self._a_full = self.thrusters.decay(self.dt)
+        self._a_pow = self._a_full[None] ** np.arange(self.substeps + 1)[:, None]   # (substeps + 1, n_thr)
+        self._BT = self.thrusters.B.T.copy()
         self._I_diag = np.diag(self.params.inertia).copy()
         self._acc_w = np.zeros(6)     # last world acceleration (CG lin, ang): staggered-velocity bookkeeping
-        self._tau_ext = None
         self._optics_rng = np.random.default_rng(cfg.seed)
         self.scene: Scene | None = None
         self.body_to_obstacle: dict[int, int] = {}
@@ -206,10 +249,8 @@ class UnderwaterSim:
                             ((w_w - h * self._acc_w[3:]) * _S).tolist(), physicsClientId=self.client)
 
     def _fossen_accel(self, eta, nu, thrust) -> np.ndarray:
-        """Fossen nu_dot (6,) body FRD about CO for this state and thrust (+ tau_ext)."""
+        """Fossen nu_dot (6,) body FRD about CO for this state and thrust."""
         tau = thrust @ self.thrusters.B.T
-        if self._tau_ext is not None:
-            tau = tau + self._tau_ext
         return self.model.accel(eta[None], nu[None], tau[None], self.current.velocity)[0]
 
     def _world_accel(self, R, nu, a) -> np.ndarray:
@@ -220,24 +261,17 @@ class UnderwaterSim:
         return np.concatenate([lin, R @ a[3:]])
 
     def _read(self):
-        """(p_co NED, quat FRD->NED, R, nu at the pose's time, world omega as PyBullet stores it).
-
-        PyBullet's integrator is symplectic Euler (v += a dt, then x += v dt). Read as leapfrog,
-        its stored velocity is the one half a step before the pose, so the present velocity is
-        the stored one plus half a step of the last acceleration: that makes the coupling second
-        order in dt (first order otherwise), at no extra model evaluation.
-        """
+        """(p_co NED, quat FRD->NED, nu at the pose's time) from PyBullet's state (see _kinematics)."""
         p, c, b = self._p, self.client, self.vehicle_id
         pos, q_pb = p.getBasePositionAndOrientation(b, physicsClientId=c)
         lin, ang = p.getBaseVelocity(b, physicsClientId=c)
-        q = quat_pybullet_to_ned(np.asarray(q_pb))
-        R = quat_to_rotmat(q)
-        p_co = pybullet_to_ned(np.asarray(pos)) - R @ self._rg
-        h = 0.5 * self.dt
-        w_s = np.asarray(ang) * _S
-        w_b = R.T @ (w_s + h * self._acc_w[3:])
-        v_b = R.T @ (np.asarray(lin) * _S + h * self._acc_w[:3]) - _x(w_b, self._rg)
-        return p_co, q, R, np.concatenate([v_b, w_b]), w_s
+        p_co, q, _, nu, _ = _kinematics(pos, q_pb, lin, ang, self._acc_w.tolist(), self._rg.tolist(), 0.5 * self.dt)
+        return np.array(p_co), np.array(q), np.array(nu)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(eta (6,), nu (6,), quat (4,)) from one read of PyBullet's state (the properties read it each)."""
+        p_co, q, nu = self._read()
+        return np.concatenate([p_co, quat_to_euler(q)]), nu, q
 
     @property
     def eta(self) -> np.ndarray:
@@ -246,7 +280,7 @@ class UnderwaterSim:
 
     @property
     def nu(self) -> np.ndarray:
-        return self._read()[3]
+        return self._read()[2]
 
     @property
     def position(self) -> np.ndarray:
@@ -270,31 +304,67 @@ class UnderwaterSim:
 
         tau_ext: optional extra body wrench (6,) FRD about CO (N, N m), held over the period.
         """
-        p, c, b = self._p, self.client, self.vehicle_id
         cmd = np.asarray(thruster_cmd, np.float64).reshape(-1)
         if cmd.shape != (self.thrusters.n,):
             raise ValueError(f"thruster_cmd has {cmd.size} values, vehicle '{self.params.name}' has "
                              f"{self.thrusters.n} thrusters (fix: one command per thruster)")
         f_cmd = self.thrusters.thrust_curve(cmd)
-        self._tau_ext = None if tau_ext is None else np.asarray(tau_ext, np.float64).reshape(6)
-        m, rg, I_b = self.params.mass, self._rg, self._I_diag
-        for _ in range(self.substeps):
-            p_co, q, R, nu, w_s = self._read()
-            eta = np.concatenate([p_co, quat_to_euler(q)])
-            a = self._fossen_accel(eta, nu, self._thrust)      # Fossen nu_dot at t_k
-            acc = self._world_accel(R, nu, a)
-            I_w = (R * I_b) @ R.T
-            # PyBullet: v += dt F/m; omega += dt I^-1 (T - omega x I omega) with its stored omega
-            torque = I_w @ acc[3:] + _x(w_s, I_w @ w_s)
-            pos_cg = (p_co + R @ rg) * _S
-            p.applyExternalForce(b, -1, (m * acc[:3] * _S).tolist(), pos_cg.tolist(), p.WORLD_FRAME, physicsClientId=c)
-            p.applyExternalTorque(b, -1, (torque * _S).tolist(), p.WORLD_FRAME, physicsClientId=c)
-            p.stepSimulation(physicsClientId=c)
-            self._acc_w = acc
-            self._thrust = f_cmd + (self._thrust - f_cmd) * self._a_full
-            self.current.step(self.dt)
-            self.time += self.dt
-        self._tau_ext = None
+        ext = None if tau_ext is None else np.asarray(tau_ext, np.float64).reshape(6)
+        # thrust over the period, exact first-order response: f_k = f_cmd + (f_0 - f_cmd) a^k, and its wrench
+        f = f_cmd + (self._thrust - f_cmd) * self._a_pow
+        tau = f[:-1] @ self._BT
+        if ext is not None:
+            tau += ext
+        cur = self.current
+        still = not (cur.std.any() or cur.b.any())     # constant current: no draws, one velocity for the period
+        vc = cur.velocity[0].tolist() if still else None
+        if still and not any(vc):
+            vc = None
+        # Each physics step in plain floats: the NumPy form of the same lines (_world_accel, FossenModel.accel)
+        # spent ~200 us per step on array overhead for this one vehicle. Forces go out through
+        # S = diag(1, -1, -1) (NED <-> PyBullet world).
+        p, c, b = self._p, self.client, self.vehicle_id
+        get_pose, get_vel, force, torque = p.getBasePositionAndOrientation, p.getBaseVelocity, \
+            p.applyExternalForce, p.applyExternalTorque
+        step_sim, world = p.stepSimulation, p.WORLD_FRAME
+        accel = self.model.accel_one
+        m, h, dt = float(self.params.mass), 0.5 * self.dt, self.dt
+        rg = self._rg.tolist()
+        gx, gy, gz = rg
+        Ix, Iy, Iz = self._I_diag.tolist()
+        acc = self._acc_w.tolist()
+        for tau_k in tau.tolist():
+            pos, q_pb = get_pose(b, physicsClientId=c)
+            lin, ang = get_vel(b, physicsClientId=c)
+            _, _, R, nu, (sx, sy, sz) = _kinematics(pos, q_pb, lin, ang, acc, rg, h)
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+            vx, vy, vz, wbx, wby, wbz = nu
+            if not still:
+                vc = cur.velocity[0].tolist()
+            ax, ay, az, bx, by, bz = accel(R, nu, tau_k, vc)       # Fossen nu_dot at t_k
+            # world acceleration of the CG: R (a_lin + a_ang x r_g + w x v_cg), R a_ang
+            cx, cy, cz = vx + (wby * gz - wbz * gy), vy + (wbz * gx - wbx * gz), vz + (wbx * gy - wby * gx)
+            ex = ax + (by * gz - bz * gy) + (wby * cz - wbz * cy)
+            ey = ay + (bz * gx - bx * gz) + (wbz * cx - wbx * cz)
+            ez = az + (bx * gy - by * gx) + (wbx * cy - wby * cx)
+            acc = (r00 * ex + r01 * ey + r02 * ez, r10 * ex + r11 * ey + r12 * ez, r20 * ex + r21 * ey + r22 * ez,
+                   r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz, r20 * bx + r21 * by + r22 * bz)
+            # PyBullet: v += dt F/m; omega += dt I_w^-1 (T - omega x I_w omega) with its stored omega, I_w = R I R^T
+            ex, ey, ez = Ix * bx, Iy * by, Iz * bz                  # I a_ang (body)
+            tx, ty, tz = r00 * ex + r01 * ey + r02 * ez, r10 * ex + r11 * ey + r12 * ez, r20 * ex + r21 * ey + r22 * ez
+            ex = Ix * (r00 * sx + r10 * sy + r20 * sz)              # I R^T omega
+            ey = Iy * (r01 * sx + r11 * sy + r21 * sz)
+            ez = Iz * (r02 * sx + r12 * sy + r22 * sz)
+            jx, jy, jz = r00 * ex + r01 * ey + r02 * ez, r10 * ex + r11 * ey + r12 * ez, r20 * ex + r21 * ey + r22 * ez
+            tx, ty, tz = tx + (sy * jz - sz * jy), ty + (sz * jx - sx * jz), tz + (sx * jy - sy * jx)
+            force(b, -1, (m * acc[0], -(m * acc[1]), -(m * acc[2])), pos, world, physicsClientId=c)   # at the CG
+            torque(b, -1, (tx, -ty, -tz), world, physicsClientId=c)
+            step_sim(physicsClientId=c)
+            if not still:
+                cur.step(dt)
+            self.time += dt
+        self._acc_w = np.array(acc)
+        self._thrust = f[-1].copy()
 
     def collisions(self) -> list[int]:
         """Sorted obstacle indices (into ``scene.obstacles``) the hull touches now."""
@@ -316,6 +386,33 @@ class UnderwaterSim:
         out["transmission"] = uw["transmission"]
         out["transmission_rgb"] = uw["transmission_rgb"]
         return out
+
+    def observe(self, rgb_out: np.ndarray | None = None, depth_out: np.ndarray | None = None,
+                source: str = "underwater", position=None, quat=None) -> None:
+        """One camera frame for a camera env, written into the given arrays (either may be None):
+        ``rgb_out`` (3, H, W) uint8 = ``render()["underwater"]`` channel-first (``source="underwater"``)
+        or the clean render (``"clean"``); ``depth_out`` (H, W) float32 = ``render()["depth"]``.
+        ``position``/``quat``: the vehicle pose if the caller has just read it (else it is read).
+
+        The same numbers as :meth:`render` (tested) without what an observation does not use
+        (range, transmission, float image, segmentation, camera pose), plane by plane into reused
+        work arrays: ~1.5 ms less than render() + to channel-first per 416x128 frame (whose bare
+        getCameraImage is ~10 ms on the development machine)."""
+        if position is None or quat is None:
+            position, quat = self._read()[:2]
+        cam = self.camera
+        _, _, rgba, dbuf, seg = cam.raw_image(self.client, position, quat)
+        depth, hit = cam.depth_and_hit(dbuf, seg, out=self._depth_buf if depth_out is None else depth_out,
+                                       fill_far=depth_out is not None)
+        if rgb_out is not None:
+            rgb = np.asarray(rgba, np.uint8).reshape(cam.height, cam.width, 4).transpose(2, 0, 1)[:3]
+            if source == "clean":
+                np.copyto(rgb_out, rgb)
+            else:   # range, inf where nothing is hit (depth >= near > 0, so x / False = inf)
+                np.multiply(depth, cam.ray_norm, out=self._range_buf)
+                with np.errstate(divide="ignore"):
+                    np.divide(self._range_buf, hit, out=self._range_buf)
+                self._imager(rgb, self._range_buf, rgb_out, rng=self._optics_rng)
 
     # -------------------------------------------------------------- lifetime
     def close(self) -> None:
