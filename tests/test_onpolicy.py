@@ -18,21 +18,30 @@ def _cfg(exp="auv_waypoint_ppo", extra=()):
     return compose_cfg([f"exp={exp}", "threads=1", *extra])
 
 
-@pytest.mark.parametrize("exp", ["auv_waypoint_ppo", "auv_waypoint_a2c"])
-def test_policy_is_sized_from_specs_and_acts_inside_the_bounds(exp):
-    cfg = _cfg(exp)
-    env = make_env(cfg, 8, seed=0)
+@pytest.mark.parametrize("exp, dist", [("auv_waypoint_ppo", "tanh_normal"), ("auv_waypoint_a2c", "normal")])
+def test_policy_is_sized_from_specs_and_acts_inside_the_bounds(exp, dist):
+    cfg = _cfg(exp, ["algo.init_log_std=1.0"])        # wide: many samples fall outside [-1, 1]
+    env = make_env(cfg, 64, seed=0)
     algo = make_algo(cfg, env)
-    td = algo.policy(env.reset())
+    assert cfg.algo.distribution == dist
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    with set_exploration_type(ExplorationType.RANDOM):   # as the collector samples
+        td = algo.policy(env.reset())
     a = td["action"]
-    assert a.shape == (8, 5) and torch.isfinite(td["sample_log_prob"] if "sample_log_prob" in td.keys() else td["action_log_prob"]).all()
-    assert a.abs().max() <= 1.0
+    assert a.shape == (64, 5) and a.abs().max() <= 1.0 and a.std() > 0.3     # what the env gets
+    logp = [v for k, v in td.items() if "log_prob" in str(k)]
+    assert logp and all(torch.isfinite(v).all() for v in logp)
+    if dist == "normal":                # the loss sees the Gaussian sample, the env its clip
+        raw = td["raw_action"]
+        assert raw.abs().max() > 1.0 and torch.equal(a, raw.clamp(-1, 1))
     obs = td["observation"]
     m1, _ = algo.act_mean(obs)
     m2, _ = algo.act_mean(obs)
-    assert torch.equal(m1, m2) and m1.abs().max() < 1.0          # deterministic, strictly inside (tanh)
-    loc = algo.policy.module[0].module(obs)[0]
-    assert torch.allclose(m1, torch.tanh(loc), atol=1e-6)                  # bounds are [-1, 1]: the mean is tanh(loc)
+    assert torch.equal(m1, m2) and m1.abs().max() <= 1.0          # deterministic, inside
+    loc = algo.actor.module[0].module(obs)[0]
+    expect = torch.tanh(loc) if dist == "tanh_normal" else loc.clamp(-1, 1)
+    assert torch.allclose(m1, expect, atol=1e-6)                  # bounds are [-1, 1]
 
 
 def test_trajectory_metrics_match_a_hand_computation():

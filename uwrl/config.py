@@ -134,6 +134,7 @@ class ActorCriticConfig:
     hidden: list[int] = field(default_factory=lambda: [64, 64])
     activation: str = "tanh"              # tanh | relu | elu
     state_independent_std: bool = True    # one learned log-std per action (else predicted by the net)
+    distribution: str = "tanh_normal"     # tanh_normal (squashed into the bounds) | normal (SB3's: sample clipped for the env)
     init_log_std: float = 0.0
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -153,6 +154,7 @@ class ActorCriticConfig:
         _check(self.activation in ("tanh", "relu", "elu"), f"algo.activation must be tanh, relu or elu (got {self.activation})")
         _check(self.optimizer in ("adam", "rmsprop"), f"algo.optimizer must be adam or rmsprop (got {self.optimizer})")
         _check(self.lr_schedule in ("constant", "linear"), f"algo.lr_schedule must be constant or linear (got {self.lr_schedule})")
+        _check(self.distribution in ("tanh_normal", "normal"), f"algo.distribution must be tanh_normal or normal (got {self.distribution})")
         _check(len(self.hidden) > 0 and min(self.hidden) > 0, f"algo.hidden must be positive layer widths (got {self.hidden})")
         _check(0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1, "algo: need 0 < gamma <= 1 and 0 <= gae_lambda <= 1")
         _check(self.lr > 0 and self.epochs > 0 and self.minibatch_size > 0, "algo.lr, epochs and minibatch_size must be > 0")
@@ -164,6 +166,7 @@ class A2CConfig(ActorCriticConfig):
     """SB3's A2C defaults (the seed trained Stable Baselines' A2C): 5-step rollouts, one pass,
     RMSprop 7e-4, no GAE smoothing (lambda 1), no advantage normalisation."""
     name: str = "a2c"
+    distribution: str = "normal"          # SB3's: without a ratio clip, tanh's log-Jacobian diverges once actions saturate
     lr: float = 7e-4
     optimizer: str = "rmsprop"
     gae_lambda: float = 1.0
@@ -202,6 +205,13 @@ class RandomPolicyConfig:
 class ConstantPolicyConfig:
     name: str = "constant"
     action: list[float] = field(default_factory=lambda: [0.0])   # an index, or one value per action dimension
+
+
+@dataclass
+class PerceptionAlgoConfig:
+    """``algo=perception``: the perception model (``perception=``) learns by its own loss
+    (``compute_loss``) with Adam under ``trainer=perception``; there is no policy."""
+    name: str = "perception"
 
 
 # -- trainer / logger / root -------------------------------------------------------------------
@@ -257,6 +267,48 @@ class EvaluateTrainerConfig:
 
 
 @dataclass
+class PerceptionTrainerConfig:
+    """``trainer=perception`` (uwrl.train.perception): a perception model on a dataset's train split.
+
+    The budget is ``total_steps`` gradient steps, or ``epochs`` passes over the train split
+    (exactly one > 0); images at the dataset's size. Validation (val split) and a checkpoint
+    every epoch, or every ``val_every_steps``; at the end the monocular scale factor on the train
+    split, ``<run>/model.pt`` and the test metrics (``split``)."""
+    name: str = "perception"
+    total_steps: int = 1000               # gradient steps (0: use epochs)
+    epochs: float = 0.0                   # passes over the train split (0: use total_steps)
+    batch_size: int = 0                   # 0 = the model's perception.batch_size
+    lr: float = 0.0                       # Adam; 0 = the model's perception.lr
+    num_workers: int = 0                  # DataLoader worker processes (0: in the training process)
+    val_every_steps: int = 0              # 0 = once per epoch (and at the end)
+    val_images: int = 0                   # val frames scored each time (0 = all; evenly spaced)
+    test_images: int = 0                  # test frames scored at the end (0 = all)
+    scale_images: int = 400               # train frames for a monocular model's fixed scale (0 = all)
+    eval_batch_size: int = 8
+    log_every_steps: int = 10
+    bf16: bool = False                    # bfloat16 autocast for the networks (geometry and losses stay float32)
+    max_grad_norm: float = 0.0            # > 0 clips the gradient norm
+    patches_per_frame: int = 16           # transmission_cnn: synthetic 16x16 patches per frame of a batch
+    transmission_targets: str = "both"    # transmission_cnn: patches (the seed's) | frames (per-pixel gt) | both
+    examples: int = 8                     # test frames recorded to run.mcap (RGB, gt and predicted maps)
+    split: str = "test"                   # where the final metrics come from (val for tuning)
+
+    def __post_init__(self) -> None:
+        _check(self.total_steps >= 0 and self.epochs >= 0 and (self.total_steps > 0) != (self.epochs > 0),
+               f"trainer: set exactly one budget, total_steps or epochs > 0 (got total_steps={self.total_steps}, "
+               f"epochs={self.epochs}) (fix: trainer.total_steps=1000 trainer.epochs=0)")
+        for k in ("batch_size", "num_workers", "val_every_steps", "val_images", "test_images", "scale_images",
+                  "examples"):
+            _check(getattr(self, k) >= 0, f"trainer.{k} must be >= 0 (got {getattr(self, k)})")
+        _check(self.lr >= 0 and self.max_grad_norm >= 0, "trainer.lr and trainer.max_grad_norm must be >= 0")
+        _check(self.eval_batch_size > 0 and self.log_every_steps > 0 and self.patches_per_frame > 0,
+               "trainer.eval_batch_size, log_every_steps and patches_per_frame must be > 0")
+        _check(self.transmission_targets in ("patches", "frames", "both"),
+               f"trainer.transmission_targets must be patches, frames or both (got {self.transmission_targets})")
+        _check(self.split in ("val", "test"), f"trainer.split must be val or test (got {self.split})")
+
+
+@dataclass
 class LoggerConfig:
     name: str = "mcap"
     record: bool = True
@@ -307,8 +359,10 @@ SCHEMAS = {
                    "supervised_depth": SupervisedDepthPerceptionConfig,
                    "transmission_cnn": TransmissionCNNPerceptionConfig},
     "algo": {"dqn": DQNConfig, "ppo": ActorCriticConfig, "a2c": A2CConfig,
-             "policy_search": PolicySearchConfig, "random": RandomPolicyConfig, "constant": ConstantPolicyConfig},
-    "trainer": {"offpolicy": TrainerConfig, "onpolicy": OnPolicyTrainerConfig, "evaluate": EvaluateTrainerConfig},
+             "policy_search": PolicySearchConfig, "random": RandomPolicyConfig, "constant": ConstantPolicyConfig,
+             "perception": PerceptionAlgoConfig},
+    "trainer": {"offpolicy": TrainerConfig, "onpolicy": OnPolicyTrainerConfig, "evaluate": EvaluateTrainerConfig,
+                "perception": PerceptionTrainerConfig},
     "logger": {"mcap": LoggerConfig},
     "dataset": {"underwater": DatasetConfig},
 }

@@ -10,9 +10,9 @@ A2C (the seed-004 algorithm, SB3's defaults: short rollouts, one pass, RMSprop) 
 from __future__ import annotations
 
 import torch
-from tensordict.nn import AddStateIndependentNormalScale, NormalParamExtractor, TensorDictModule
+from tensordict.nn import AddStateIndependentNormalScale, NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
-from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import A2CLoss, ClipPPOLoss
 from torchrl.objectives.value import GAE
 
@@ -41,25 +41,33 @@ class ActorCritic:
         else:
             head = nn.Sequential(MLP(in_features=obs_dim, out_features=2 * act_dim, num_cells=hidden, activation_class=act),
                                  NormalParamExtractor())
-        self.policy = ProbabilisticActor(
-            TensorDictModule(head, in_keys=[obs_key], out_keys=["loc", "scale"]),
-            in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
-            distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
-            return_log_prob=True)
+        params_module = TensorDictModule(head, in_keys=[obs_key], out_keys=["loc", "scale"])
+        if cfg.distribution == "tanh_normal":
+            self.actor = ProbabilisticActor(
+                params_module, in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
+                distribution_kwargs={"low": spec.space.low, "high": spec.space.high}, return_log_prob=True)
+            self.policy, self.action_key = self.actor, "action"
+        else:   # SB3's Gaussian: the loss sees the sample, the env its explicit clip to the bounds
+            self.actor = ProbabilisticActor(params_module, in_keys=["loc", "scale"], out_keys=["raw_action"],
+                                            distribution_class=IndependentNormal, return_log_prob=True)
+            low, high = self.low, self.high
+            clip = TensorDictModule(lambda a: torch.maximum(torch.minimum(a, high), low),
+                                    in_keys=["raw_action"], out_keys=["action"])
+            self.policy, self.action_key = TensorDictSequential(self.actor, clip), "raw_action"
         self.value = ValueOperator(MLP(in_features=obs_dim, out_features=1, num_cells=hidden, activation_class=act),
                                    in_keys=[obs_key])
         self._init_weights()
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.value, average_gae=False)
         self.loss = self.make_loss()
-        self.loss.set_keys(terminated="terminated", done="done")
-        params = list(self.policy.parameters()) + list(self.value.parameters())
+        self.loss.set_keys(terminated="terminated", done="done", action=self.action_key)
+        params = list(self.actor.parameters()) + list(self.value.parameters())
         self.optim = (torch.optim.RMSprop(params, lr=cfg.lr, alpha=0.99, eps=1e-5) if cfg.optimizer == "rmsprop"
                       else torch.optim.Adam(params, lr=cfg.lr, eps=1e-5))
         self.updates = 0
 
     def _init_weights(self) -> None:
         """Orthogonal init, small policy output (near-zero mean action at the start): CleanRL/SB3."""
-        for net, out_gain in ((self.policy, 0.01), (self.value, 1.0)):
+        for net, out_gain in ((self.actor, 0.01), (self.value, 1.0)):
             linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
             for i, m in enumerate(linears):
                 nn.init.orthogonal_(m.weight, gain=out_gain if i == len(linears) - 1 else 2 ** 0.5)
@@ -101,18 +109,21 @@ class ActorCritic:
 
     @torch.no_grad()
     def act_mean(self, obs: torch.Tensor) -> tuple[torch.Tensor, None]:
-        """The mean action: tanh(loc) mapped to the action bounds (no sampling)."""
-        loc, _ = self.policy.module[0].module(obs.float())
-        return self.low + (torch.tanh(loc) + 1) * 0.5 * (self.high - self.low), None
+        """The mean action, no sampling: tanh(loc) mapped to the bounds (tanh_normal), or loc
+        clipped to them (normal)."""
+        loc, _ = self.actor.module[0].module(obs.float())
+        if self.cfg.distribution == "tanh_normal":
+            return self.low + (torch.tanh(loc) + 1) * 0.5 * (self.high - self.low), None
+        return torch.maximum(torch.minimum(loc, self.high), self.low), None
 
     act_greedy = act_mean   # the evaluator's name for "the policy without exploration"
 
     def state_dict(self) -> dict:
-        return {"policy": self.policy.state_dict(), "value": self.value.state_dict(),
+        return {"policy": self.actor.state_dict(), "value": self.value.state_dict(),
                 "optim": self.optim.state_dict(), "updates": self.updates}
 
     def load_state_dict(self, sd: dict) -> None:
-        self.policy.load_state_dict(sd["policy"])
+        self.actor.load_state_dict(sd["policy"])
         self.value.load_state_dict(sd["value"])
         self.optim.load_state_dict(sd["optim"])
         self.updates = sd["updates"]
@@ -122,7 +133,7 @@ class ActorCritic:
 class PPO(ActorCritic):
     def make_loss(self):
         c = self.cfg
-        return ClipPPOLoss(self.policy, self.value, clip_epsilon=c.clip_epsilon, entropy_coeff=c.entropy_coeff,
+        return ClipPPOLoss(self.actor, self.value, clip_epsilon=c.clip_epsilon, entropy_coeff=c.entropy_coeff,
                            critic_coeff=c.critic_coeff, loss_critic_type="l2", normalize_advantage=c.normalize_advantage)
 
 
@@ -130,5 +141,5 @@ class PPO(ActorCritic):
 class A2C(ActorCritic):
     def make_loss(self):
         c = self.cfg
-        return A2CLoss(self.policy, self.value, entropy_coeff=c.entropy_coeff, critic_coeff=c.critic_coeff,
+        return A2CLoss(self.actor, self.value, entropy_coeff=c.entropy_coeff, critic_coeff=c.critic_coeff,
                        loss_critic_type="l2")
