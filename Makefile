@@ -8,8 +8,9 @@ ARGS  ?=
 RUN   ?=
 EPISODE ?=
 DATASET ?=
+RUNS  ?=
 
-.PHONY: help venv train sweep dataset eval replay bench test test-full clean
+.PHONY: help venv train sweep dataset eval replay bench depth-table test test-full clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -42,6 +43,9 @@ replay: $(STAMP)  ## list episodes, or write replay.rrd: make replay RUN=<run di
 
 bench: $(STAMP)  ## performance suite: table + outputs/bench/bench.json
 	$(PY) -m uwrl.cli.bench $(ARGS)
+
+depth-table: $(STAMP)  ## depth methods on one test split (seed 000 Table 1): make depth-table [RUNS="<run> <run>"]
+	$(PY) -m uwrl.cli.depth_table $(RUNS) $(ARGS)
 
 test: $(STAMP)  ## fast test suite (CI)
 	$(PY) -m pytest $(ARGS)

@@ -13,8 +13,16 @@ TINY = ["trainer.total_frames=256", "trainer.num_envs=4", "trainer.frames_per_ba
         "logger.progress=false", "threads=1"]
 # and per algorithm (keys only some algorithms have); non-learned policies only evaluate
 TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000"], "ppo": ["algo.minibatch_size=16"],
-             "a2c": [], "policy_search": [], "random": [], "constant": []}
+             "a2c": [], "policy_search": [], "random": [], "constant": [], "perception": []}
 TINY_EVALUATE = ["trainer.final_eval_episodes=4", "logger.progress=false", "threads=1"]
+# trainer=perception: the `tiny` preset with a 64x64 camera (the depth nets' ResNet18 needs more than
+# 32 rows), recorded once per session into a temporary data root; a few steps, validation twice, a
+# few frames for the scale factor and the examples
+TINY_DATASET = ["dataset=tiny", "dataset.name=tiny_64x64", "dataset.sim.camera.height=64"]
+TINY_PERCEPTION = [*TINY_DATASET, "trainer.total_steps=4", "trainer.epochs=0", "trainer.batch_size=2",
+                   "trainer.val_every_steps=2", "trainer.log_every_steps=2", "trainer.scale_images=4",
+                   "trainer.eval_batch_size=4", "trainer.examples=2", "trainer.patches_per_frame=4",
+                   "logger.progress=false", "threads=1"]
 
 
 def compose_cfg(overrides=()):
@@ -27,14 +35,26 @@ def compose_cfg(overrides=()):
         return compose("config", overrides=list(overrides))
 
 
+@pytest.fixture(scope="session")
+def tiny_data_root(tmp_path_factory):
+    """A data root holding the tests' perception dataset, recorded once per session (never the repo's data/)."""
+    from uwrl.data.record import ensure_dataset
+
+    root = tmp_path_factory.mktemp("data")
+    ensure_dataset(compose_cfg(TINY_DATASET), root=root, progress=False)
+    return root
+
+
 @pytest.fixture
-def train_tiny(tmp_path):
+def train_tiny(tmp_path, request, monkeypatch):
     """Run one experiment in-process with the tiny budget; returns (final metrics, run dir)."""
     from uwrl.cli.train import run_experiment
 
     def go(exp="quickstart", extra=(), run_dir=None):
         base = compose_cfg([f"exp={exp}", *extra])
-        tiny = TINY_EVALUATE if base.trainer.name == "evaluate" else TINY
+        if base.trainer.name == "perception":
+            monkeypatch.setenv("UWRL_DATA_DIR", str(request.getfixturevalue("tiny_data_root")))
+        tiny = {"evaluate": TINY_EVALUATE, "perception": TINY_PERCEPTION}.get(base.trainer.name, TINY)
         overrides = [f"exp={exp}", *tiny, *TINY_ALGO[base.algo.name], *extra]
         cfg = compose_cfg(overrides)
         d = run_dir or tmp_path / f"{exp}-{len(list(tmp_path.iterdir()))}"

@@ -17,8 +17,13 @@ from uwrl.recording import RunReader
 @pytest.mark.parametrize("exp", known_options("exp"))
 def test_every_experiment_smoke_runs(exp, train_tiny):
     final, run_dir = train_tiny(exp)
-    assert 0.0 <= final["eval/success_rate"] <= 1.0
     metrics = json.loads((run_dir / "metrics.json").read_text())
+    if compose_cfg([f"exp={exp}"]).trainer.name == "perception":   # a perception model: test-split metrics
+        assert "test/abs_rel" in metrics or "test/transmission_mae" in metrics
+        for name in ("config.yaml", "run.mcap", "checkpoints/last.pt", "model.pt", "curves.png", "history.json"):
+            assert (run_dir / name).exists(), name
+        return
+    assert 0.0 <= final["eval/success_rate"] <= 1.0
     assert {"eval/success_rate", "eval/mean_return"} <= set(metrics)
     algo = compose_cfg([f"exp={exp}"]).algo.name
     if algo == "dqn":                                       # value-based: max-Q is a curve

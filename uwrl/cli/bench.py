@@ -318,11 +318,16 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-train", action="store_true", help="env rows only")
     ap.add_argument("--skip-obstacle", action="store_true", help="no underwater obstacle env rows")
     ap.add_argument("--obstacle-only", action="store_true", help="the underwater obstacle env rows only")
+    ap.add_argument("--skip-perception", action="store_true", help="no perception inference rows")
     a = ap.parse_args(argv)
     load_before = [round(x, 2) for x in os.getloadavg()]
     rows = [] if a.obstacle_only else bench_env() + bench_waypoint()
     if not a.skip_obstacle:
         rows += bench_obstacle()
+    if not a.skip_perception and not a.obstacle_only:
+        from uwrl.perception.bench import bench_perception, trained_checkpoints
+
+        rows += bench_perception(trained_checkpoints())   # latest model.pt per experiment, else seed-0 weights
     if not a.skip_train and not a.obstacle_only:
         sb3 = bench_sb3()
         rows.append(sb3)
@@ -338,7 +343,8 @@ def main(argv=None) -> int:
           f"load average {load_before[0]} at start, {info['load_avg_1_5_15min'][0]} at end")
     print(f"  {'bench':<52} {'envs':>5} {'frames/s':>10} {'ratio':>7}")
     for r in rows:
-        ratio = next((r[k] for k in ("ratio_to_one_by_one", "ratio_to_sb3", "ratio_to_bare_render", "scaling_to_1") if k in r), None)
+        ratio = next((r[k] for k in ("ratio_to_one_by_one", "ratio_to_sb3", "ratio_to_bare_render", "scaling_to_1",
+                                          "ratio_to_fp32") if k in r), None)
         rate = r.get("frames_per_s", r.get("steps_per_s"))
         print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {rate:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}")
     print(f"written: {a.out}")

@@ -63,7 +63,7 @@ def preflight(overrides: list[str]) -> DictConfig:
 
 
 # what a resumed run may change; everything else comes from the run's own config.yaml
-RESUMABLE = ("trainer.total_frames", "threads", "logger.progress", "resume")
+RESUMABLE = ("trainer.total_frames", "trainer.total_steps", "trainer.epochs", "threads", "logger.progress", "resume")
 
 
 def resume_config(cfg: DictConfig, overrides: list[str]) -> DictConfig:
@@ -98,6 +98,7 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
     from uwrl.train.loop import evaluate_policy
     from uwrl.train.offpolicy import train_offpolicy
     from uwrl.train.onpolicy import train_onpolicy
+    from uwrl.train.perception import train_perception
     from uwrl.train.run import Run, seed_everything
 
     state = None
@@ -119,7 +120,8 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
     if cfg.trainer.name != algo_cls.kind:
         raise ValueError(f"algo {cfg.algo.name} is {algo_cls.kind}, not trained by trainer={cfg.trainer.name} "
                          f"(fix: trainer={algo_cls.kind})")
-    trainers = {"offpolicy": train_offpolicy, "onpolicy": train_onpolicy, "evaluate": evaluate_policy}
+    trainers = {"offpolicy": train_offpolicy, "onpolicy": train_onpolicy, "evaluate": evaluate_policy,
+                "perception": train_perception}
     with Run(run_dir, cfg, resume=state is not None) as run:
         final = trainers[algo_cls.kind](cfg, run, state)
     (run_dir / "status.json").write_text(json.dumps({"status": "ok"}))

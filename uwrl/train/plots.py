@@ -13,7 +13,10 @@ PANELS = (("eval/success_rate", "train/success_rate", "success rate"),
           ("eval/mean_return", "train/episode_return", "return"),
           ("eval/mean_max_q", None, "mean max Q"),
           ("eval/final_distance", None, "final distance to goal (m)"),
-          ("train/stage_beta", None, "curriculum beta (m)"))
+          ("train/stage_beta", None, "curriculum beta (m)"),
+          ("val/abs_rel", None, "val depth ARD (abs_rel)"),           # trainer=perception
+          ("val/a1", None, "val depth delta < 1.25"),
+          ("val/transmission_mae", None, "val transmission MAE"))
 
 
 def plot_curves(history: list[dict], path: Path, title: str = "", settings: dict | None = None) -> None:

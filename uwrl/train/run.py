@@ -202,6 +202,32 @@ class Run:
                         log_time_ns=self._log_end)
         return True
 
+    def record_frames(self, kind: str, frames: int, images: list[dict[str, np.ndarray]],
+                      values: list[dict[str, float]], info: dict | None = None) -> bool:
+        """Example frames as one episode block (e.g. a perception model's RGB, ground truth and
+        prediction, side by side in ``make replay``): step s carries ``images[s]`` ({topic: image})
+        and the scalars ``values[s]`` (the replay's time series). uint8 images take the logger's
+        encoding, others (float32 depth) go raw. Skipped as a whole when over the budget."""
+        rec = self.recorder
+        if rec is None or not images:
+            return False
+        if not rec.has_room(sum(a.nbytes for im in images for a in im.values()) // 3 + 200 * len(images)):
+            return False
+        eid = self.episode_id
+        self.episode_id += 1
+        enc = None if self.cfg.logger.image_encoding == "raw" else self.cfg.logger.image_encoding
+        dt = 1_000_000
+        t = max(time.time_ns(), self._log_end + dt)
+        self._log_end = t + (len(images) + 1) * dt
+        rec.begin_episode(eid, kind, {"frames": frames, **(info or {})}, log_time_ns=t)
+        for s, (ims, vals) in enumerate(zip(images, values)):
+            ts = t + (s + 1) * dt
+            for topic, a in ims.items():
+                rec.image(topic, ts, a, frame_id="camera", encoding=enc if a.dtype == np.uint8 else None)
+            rec.step(ts, eid, s, [], 0.0, s == len(images) - 1, extra={k: float(v) for k, v in vals.items()})
+        rec.end_episode(eid, {"return": 0.0, "steps": len(images), **(info or {})}, log_time_ns=self._log_end)
+        return True
+
     # -- the end ------------------------------------------------------------------------------
     def finish(self, final: dict[str, float], settings: dict) -> None:
         out = {**final, "frames": self.history[-1]["frames"] if self.history else 0,

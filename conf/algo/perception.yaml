@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/perception@_here_
+  - _self_

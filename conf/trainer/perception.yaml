@@ -1,0 +1,3 @@
+defaults:
+  - /schema/trainer/perception@_here_
+  - _self_

@@ -1,0 +1,19 @@
+"""``algo=perception``: a perception model learning by its own loss, for ``trainer=perception``.
+
+A supervised or self-supervised network has no policy: what it learns and how is the model's
+``compute_loss`` (``perception=<name>``) with Adam, and the loop is the perception trainer
+(uwrl.train.perception). This entry exists so that an experiment says what it trains in the same
+two places as every other (``algo=``, ``trainer=``), and the trainer dispatch stays one lookup.
+"""
+from __future__ import annotations
+
+from uwrl.registry import ALGOS
+
+
+@ALGOS.register("perception")
+class PerceptionLearning:
+    kind = "perception"
+
+    def __init__(self, cfg, env=None):
+        raise ValueError("algo=perception trains the perception model with trainer=perception and has no policy "
+                         "to act in an env (fix: pick a control algorithm, e.g. algo=dqn, with perception.checkpoint=<model.pt>)")

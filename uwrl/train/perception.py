@@ -1,0 +1,416 @@
+"""``trainer=perception``: a perception model (``perception=<name>``) trained on a recorded
+dataset (``dataset=<name>``) in the platform's run directory.
+
+What a run does, in order:
+
+1. ``ensure_dataset`` (records the dataset when it is missing), then the model is built with
+   fresh weights (seeded) at the dataset's image size: training is the one place untrained
+   weights are legitimate; every user of the model loads the checkpoint written in step 4;
+2. Adam (``trainer.lr``, default the model's ``perception.lr``) on the train split, batches of
+   ``trainer.batch_size`` (default ``perception.batch_size``) in a seeded order per epoch, each
+   model fed what its ``compute_loss`` takes (GeoNet: triplets t-1, t, t+1 and K; MonoDepth:
+   stereo pairs; the supervised net: frames with depth; the transmission CNN: synthetic 16x16
+   patches ``I = J t + A (1 - t)`` from the clean renders with the frame's water's veiling light
+   and/or the underwater frames with per-pixel transmission); ``train/loss`` every
+   ``log_every_steps``, a tqdm bar;
+3. every epoch (or ``val_every_steps``): the val split scored (depth: Monodepth2's metrics with
+   per-image median scaling for a monocular model, none for stereo / supervised ones; the
+   transmission CNN: MAE per water type) as ``val/...``, and ``checkpoints/last.pt`` (model,
+   optimiser, step, RNG): ``resume=<run dir>`` continues from it;
+4. at the end: a monocular model's fixed scale factor, the median over training-split images of
+   the per-image median ratio gt / pred (DESIGN.md §4; never ground truth at run time), the
+   checkpoint ``<run>/model.pt`` (uwrl.perception.checkpoint: what ``perception.checkpoint=``
+   takes), the metrics on the test split into ``metrics.json`` (``test/abs_rel`` ... ``test/a3``,
+   for a monocular model also ``test/fixed_scale/...``; ``test/transmission_mae[/<water>]``), and
+   ``trainer.examples`` test frames recorded to ``run.mcap`` as one episode (``/perception/rgb``,
+   ``/perception/depth_gt``, ``/perception/depth_pred`` or the transmission maps), which
+   ``make replay RUN=<run> EPISODE=<n>`` shows side by side.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from torch.utils.data import DataLoader, default_collate
+from tqdm import tqdm
+
+from uwrl.perception.metrics import DEPTH_METRICS, DepthEvaluator, TransmissionEvaluator, fixed_scale
+from uwrl.perception.models import MODELS
+from uwrl.perception.models.transmission import crop_to_dense, random_patches
+from uwrl.train.run import Interrupted, Run, print_table
+
+__all__ = ["MODES", "train_perception", "model_settings", "model_batch", "camera_of", "spaced", "predict_depth",
+           "evaluate_depth", "evaluate_transmission", "train_scale_factor", "autocast_networks"]
+
+# the dataset mode each model trains on (evaluation always reads single frames)
+MODES = {"geonet": "triplet", "monodepth": "stereo", "supervised_depth": "frame", "transmission_cnn": "frame"}
+TOPIC = "/perception"
+
+
+# ---------------------------------------------------------------------------- building blocks
+def model_settings(perception_cfg: Any, name: str, hw: tuple[int, int] | None):
+    """The model's settings dataclass from ``cfg.perception`` (less name/checkpoint), at ``hw``
+    = (height, width) when the model has an input size."""
+    from omegaconf import DictConfig, OmegaConf
+
+    cls = MODELS[name].settings_cls
+    d = OmegaConf.to_container(perception_cfg, resolve=True) if isinstance(perception_cfg, DictConfig) else dict(perception_cfg)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kw = {k: v for k, v in d.items() if k in names}
+    if hw is not None and "height" in names:
+        kw["height"], kw["width"] = int(hw[0]), int(hw[1])
+    return cls(**kw)
+
+
+def camera_of(ds) -> dict[str, float]:
+    """A stereo model's camera: fx / W and the baseline (m) of the dataset's rig."""
+    return {"fx_over_width": float(ds.K[0, 0]) / ds.width, "baseline": float(ds.baseline)}
+
+
+def spaced(n: int, k: int) -> list[int]:
+    """``k`` indices evenly spaced over ``range(n)`` (all of them when k is 0 or >= n)."""
+    if k <= 0 or k >= n:
+        return list(range(n))
+    return sorted({int(i) for i in np.linspace(0, n - 1, k).round()})
+
+
+def model_batch(name: str, b: dict, seed: int | None = None, patches_per_frame: int = 16,
+                targets: str = "both") -> dict[str, Any]:
+    """The keyword arguments of ``compute_loss`` for model ``name`` from a collated dataset batch."""
+    if name == "geonet":
+        return {"target": b["rgb"], "sources": [b["rgb_prev"], b["rgb_next"]], "K": b["K"]}
+    if name == "monodepth":
+        return {"left": b["rgb"], "right": b["rgb_right"]}
+    if name == "supervised_depth":
+        return {"image": b["rgb"], "depth": b["depth"], "valid": b["hit"]}
+    if name == "transmission_cnn":
+        out: dict[str, Any] = {}
+        if targets in ("frames", "both"):
+            out.update(image=b["rgb"], transmission=b["transmission"], valid=b["hit"])
+        if targets in ("patches", "both"):
+            g = torch.Generator().manual_seed(int(seed or 0))
+            ps, ts = zip(*(random_patches(b["rgb_clean"][i:i + 1], patches_per_frame, b["veiling_light"][i], g)
+                           for i in range(len(b["rgb_clean"]))))
+            out.update(patches=torch.cat(ps), t=torch.cat(ts))
+        return out
+    raise ValueError(f"trainer=perception: no training batch for perception={name} "
+                     f"(fix: perception=geonet, monodepth, supervised_depth or transmission_cnn)")
+
+
+def _transmission_loss(model, kw: dict) -> tuple[Tensor, dict]:
+    """Both kinds of targets: the mean of the patch loss and the frame loss."""
+    if "patches" in kw and "image" in kw:
+        lp, _ = model.compute_loss(patches=kw["patches"], t=kw["t"])
+        lf, _ = model.compute_loss(image=kw["image"], transmission=kw["transmission"], valid=kw["valid"])
+        loss = 0.5 * (lp + lf)
+        return loss, {"loss": float(loss.detach()), "patches": float(lp.detach()), "frames": float(lf.detach())}
+    return model.compute_loss(**kw)
+
+
+def _to_float(x):
+    if isinstance(x, Tensor):
+        return x.float() if x.is_floating_point() else x
+    if isinstance(x, (list, tuple)):
+        return type(x)(_to_float(v) for v in x)
+    if isinstance(x, dict):
+        return {k: _to_float(v) for k, v in x.items()}
+    return x
+
+
+def autocast_networks(model: nn.Module) -> nn.Module:
+    """bfloat16 autocast inside the model's sub-networks (its direct children; a ModuleList's
+    members one by one) while the model is in training mode; their outputs come back as float32,
+    so view-synthesis geometry (pixel coordinates, warps) and the losses stay float32. Weights,
+    state_dict and evaluation (eval mode) are unchanged."""
+    def wrap(child: nn.Module) -> None:
+        inner = child.forward
+
+        def forward(*a, **k):
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=model.training):
+                out = inner(*a, **k)
+            return _to_float(out)
+
+        child.forward = forward
+
+    for child in model.children():
+        if isinstance(child, (nn.ModuleList, nn.ModuleDict)):
+            for sub in child.children():
+                wrap(sub)
+        else:
+            wrap(child)
+    return model
+
+
+@torch.no_grad()
+def predict_depth(model, rgb: Tensor, camera: dict | None = None) -> Tensor:
+    """(B, 1, H, W) depth in m of ``model.predict`` (a monocular model's before its scale)."""
+    return model.predict(rgb, **(camera or {}))
+
+
+def _frames(ds, indices: Sequence[int], batch_size: int, desc: str, progress: bool) -> Iterable[dict]:
+    for i in tqdm(range(0, len(indices), batch_size), desc=desc, leave=False, disable=not progress, file=sys.stderr,
+                  mininterval=1.0 if sys.stderr.isatty() else 30.0):
+        yield default_collate([ds[j] for j in indices[i:i + batch_size]])
+
+
+def evaluate_depth(predict: Callable[[Tensor], Tensor], ds, indices: Sequence[int], scalings: Sequence[Any],
+                   min_depth: float, max_depth: float, batch_size: int = 8, progress: bool = False) -> list[DepthEvaluator]:
+    """One ``DepthEvaluator`` per scaling ("median", "none" or a fixed factor) over frames ``indices``."""
+    evs = [DepthEvaluator(min_depth, max_depth, s) for s in scalings]
+    for b in _frames(ds, indices, batch_size, "depth metrics", progress):
+        pred = predict(b["rgb"])
+        for ev in evs:
+            ev.update(b["depth"], pred)
+    return evs
+
+
+@torch.no_grad()
+def evaluate_transmission(model, ds, indices: Sequence[int], batch_size: int = 8, progress: bool = False) -> dict:
+    """MAE of the dense map against the ground truth at each patch's centre, pixels with geometry."""
+    ev = TransmissionEvaluator()
+    for b in _frames(ds, indices, batch_size, "transmission MAE", progress):
+        ev.update(model.dense(b["rgb"])[:, 0], crop_to_dense(b["transmission"])[:, 0], crop_to_dense(b["hit"])[:, 0],
+                  list(b["water"]))
+    return ev.result()
+
+
+def train_scale_factor(predict: Callable[[Tensor], Tensor], ds, indices: Sequence[int], min_depth: float,
+                       max_depth: float, batch_size: int = 8, progress: bool = False) -> tuple[float, list[float]]:
+    """A monocular model's fixed scale: the median over images of each image's median ratio
+    ``median(gt) / median(pred)`` (pixels with geometry in the depth range). Returns (scale, ratios)."""
+    ev, = evaluate_depth(predict, ds, indices, ["median"], min_depth, max_depth, batch_size, progress)
+    return fixed_scale(ev.ratios), ev.ratios
+
+
+def _depth_row(prefix: str, r: dict) -> dict[str, Any]:
+    return {f"{prefix}/{k}": r[k] for k in DEPTH_METRICS}
+
+
+# ---------------------------------------------------------------------------- the trainer
+def train_perception(cfg, run: Run, resume_state: dict | None = None) -> dict:
+    from uwrl.data.dataset import McapDataset
+    from uwrl.data.record import ensure_dataset
+    from uwrl.perception.checkpoint import save_checkpoint
+
+    T, P = cfg.trainer, cfg.perception
+    name = P.name
+    if name not in MODELS:
+        raise ValueError(f"trainer=perception trains a perception model, not perception={name} "
+                         f"(fix: perception=geonet, monodepth, supervised_depth or transmission_cnn)")
+    if P.get("checkpoint"):
+        raise ValueError(f"trainer=perception trains perception={name} from scratch; perception.checkpoint is for users "
+                         f"of a trained model (fix: drop perception.checkpoint={P.checkpoint})")
+    if cfg.get("dataset") is None:
+        raise ValueError("trainer=perception needs a dataset (fix: dataset=underwater_small)")
+    progress = bool(cfg.logger.progress)
+    step, bar = 0, None
+    try:
+        root = ensure_dataset(cfg, progress=progress)
+        D = cfg.dataset
+        min_depth, max_depth = float(D.min_depth), float(D.max_depth)
+        train_ds = McapDataset(root, "train", MODES[name])
+        hw = (train_ds.height, train_ds.width)
+        cls = MODELS[name]
+        if name in ("geonet", "monodepth") and min(hw) <= 32:
+            raise ValueError(f"perception={name} needs images over 32 px each way (its decoder pads ResNet18's 1/32 map "
+                             f"by reflection); {D.name} is {hw[1]}x{hw[0]} (fix: a dataset with a larger camera, "
+                             f"e.g. dataset.sim.camera.height=64 and a new dataset.name)")
+        settings = model_settings(P, name, hw)
+        if "height" in P and (int(P.height), int(P.width)) != hw:
+            print(f"uwrl: trainer=perception trains at the dataset's {hw[1]}x{hw[0]} "
+                  f"(perception.height/width {P.width}x{P.height} apply to a checkpoint's users only)", file=sys.stderr)
+        model = cls(settings)
+        if T.bf16:
+            autocast_networks(model)
+        bs = int(T.batch_size or settings.batch_size)
+        lr = float(T.lr or settings.lr)
+        opt = torch.optim.Adam(model.parameters(), lr=lr)
+        spe = len(train_ds) // bs
+        if spe == 0:
+            raise ValueError(f"trainer.batch_size={bs} exceeds the {len(train_ds)} training samples of {D.name} "
+                             f"(fix: a smaller trainer.batch_size)")
+        total = int(T.total_steps) if T.total_steps > 0 else int(math.ceil(T.epochs * spe))
+        val_every = int(T.val_every_steps or spe)
+        camera = camera_of(train_ds) if cls.camera_keys else {}
+        monocular = bool(cls.monocular)
+        kind = cls.output_kind
+        val_ds = McapDataset(root, "val", "frame")
+        manifest = json.loads((Path(root) / "manifest.json").read_text())
+        dataset_hash = str(manifest.get("config_hash", ""))[:12]
+        describe = {"dataset": D.name, "image": f"{hw[1]}x{hw[0]}", "model": name, "steps": total, "batch_size": bs,
+                    "lr": lr, "epochs": round(total * bs / len(train_ds), 2),
+                    "bf16": bool(T.bf16), **({"depth_range_m": f"({min_depth:g}, {max_depth:g})"} if kind == "depth" else {})}
+        if name == "transmission_cnn":
+            describe["targets"] = T.transmission_targets
+
+        def checkpoint():
+            run.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "frames": step * bs})
+
+        if resume_state is not None:
+            model.load_state_dict(resume_state["model"])
+            opt.load_state_dict(resume_state["optimizer"])
+            step = int(resume_state["step"])
+            run.restore(resume_state)
+
+        def predict(rgb: Tensor) -> Tensor:
+            return predict_depth(model, rgb, camera)
+
+        def validate() -> dict[str, float]:
+            model.eval()
+            idx = spaced(len(val_ds), T.val_images)
+            if kind == "depth":
+                ev, = evaluate_depth(predict, val_ds, idx, ["median" if monocular else "none"], min_depth, max_depth,
+                                     T.eval_batch_size)
+                row = _depth_row("val", ev.result())
+            else:
+                r = evaluate_transmission(model, val_ds, idx, T.eval_batch_size)
+                row = {"val/transmission_mae": r["mae"], **{f"val/transmission_mae/{w}": v for w, v in r["per_water"].items()}}
+            model.train()
+            return row
+
+        last_val = next((r.get("val/abs_rel", r.get("val/transmission_mae")) for r in reversed(run.history)
+                         if "val/abs_rel" in r or "val/transmission_mae" in r), float("nan"))
+        bar = tqdm(total=total, initial=step, unit="step", dynamic_ncols=True, disable=not progress, desc=cfg.exp_name,
+                   file=sys.stderr, mininterval=1.0 if sys.stderr.isatty() else 30.0)
+        model.train()
+        logs: list[dict] = []
+        t_rate, s_rate = time.perf_counter(), step
+        while step < total:
+            epoch, offset = divmod(step, spe)
+            order = torch.randperm(len(train_ds), generator=torch.Generator().manual_seed(cfg.seed * 100_003 + epoch))
+            batches = [order[k * bs:(k + 1) * bs].tolist() for k in range(offset, min(spe, offset + total - step))]
+            loader = DataLoader(train_ds, batch_sampler=batches, num_workers=T.num_workers, collate_fn=default_collate)
+            for b in loader:
+                kw = model_batch(name, b, seed=cfg.seed * 1_000_003 + step, patches_per_frame=T.patches_per_frame,
+                                 targets=T.transmission_targets)
+                loss, parts = _transmission_loss(model, kw) if name == "transmission_cnn" else model.compute_loss(**kw)
+                if not torch.isfinite(loss):
+                    raise FloatingPointError(f"non-finite training loss ({float(loss)}) at step {step} of perception={name} "
+                                             f"(fix: a lower trainer.lr, or trainer.max_grad_norm=1)")
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                if T.max_grad_norm > 0:
+                    nn.utils.clip_grad_norm_(model.parameters(), T.max_grad_norm)
+                opt.step()
+                step += 1
+                logs.append(parts)
+                if step % T.log_every_steps == 0 or step == total:
+                    now = time.perf_counter()
+                    row = {"train/loss": float(np.mean([p["loss"] for p in logs])),
+                           **{f"train/{k}": float(np.mean([p[k] for p in logs])) for k in logs[0] if k != "loss"},
+                           "train/step": float(step), "train/epoch": step / spe, "train/lr": lr,
+                           "train/samples_per_s": (step - s_rate) * bs / max(now - t_rate, 1e-9)}
+                    t_rate, s_rate = now, step
+                    run.log(step * bs, row)
+                    logs.clear()
+                    bar.set_postfix(loss=f"{row['train/loss']:.4f}", val=f"{last_val:.4f}", refresh=False)
+                if step % val_every == 0 or step == total:
+                    row = validate()
+                    run.log(step * bs, row)
+                    last_val = row.get("val/abs_rel", row.get("val/transmission_mae"))
+                    bar.set_postfix(val=f"{last_val:.4f}", refresh=False)
+                    checkpoint()
+                bar.update(1)
+        bar.close()
+        checkpoint()
+        return _finish(cfg, run, model, name, root, dataset_hash, camera, step, bs, describe, save_checkpoint)
+    except Interrupted as e:
+        from uwrl.train.loop import interrupted
+
+        interrupted(e, run, step * (locals().get("bs") or 0), checkpoint if "checkpoint" in locals() else None, bar)
+
+
+def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: dict, step: int, bs: int, describe: dict,
+            save_checkpoint) -> dict:
+    """Scale factor, model.pt, test metrics, example frames, metrics.json and the table."""
+    from uwrl.data.dataset import McapDataset
+
+    T, D = cfg.trainer, cfg.dataset
+    progress = bool(cfg.logger.progress)
+    min_depth, max_depth = float(D.min_depth), float(D.max_depth)
+    cls = MODELS[name]
+    model.eval()
+    split = T.split
+    test_ds = McapDataset(root, split, "frame")
+    idx = spaced(len(test_ds), T.test_images)
+    final: dict[str, Any] = {}
+    scale = None
+
+    def predict(rgb: Tensor) -> Tensor:
+        return predict_depth(model, rgb, camera)
+
+    if cls.monocular:
+        frames_ds = McapDataset(root, "train", "frame")
+        scale, ratios = train_scale_factor(predict, frames_ds, spaced(len(frames_ds), T.scale_images), min_depth,
+                                           max_depth, T.eval_batch_size, progress)
+        final[f"{split}/scale_factor"] = scale
+        final[f"{split}/scale_factor_images"] = len(ratios)
+    if cls.output_kind == "depth":
+        scalings = ["median", scale] if cls.monocular else ["none"]
+        evs = evaluate_depth(predict, test_ds, idx, scalings, min_depth, max_depth, T.eval_batch_size, progress)
+        r = evs[0].result()
+        final.update(_depth_row(split, r))
+        final[f"{split}/scaling"] = r["scaling"]
+        if cls.monocular:
+            final[f"{split}/median_ratio_std"] = r["ratio_std_over_median"]
+            final.update(_depth_row(f"{split}/fixed_scale", evs[1].result()))
+        final[f"{split}/images"] = r["images"]
+        final[f"{split}/depth_range_m"] = r["depth_range_m"]
+    else:
+        r = evaluate_transmission(model, test_ds, idx, T.eval_batch_size, progress)
+        final[f"{split}/transmission_mae"] = r["mae"]
+        final.update({f"{split}/transmission_mae/{w}": v for w, v in r["per_water"].items()})
+        final[f"{split}/images"] = len(idx)
+    final[f"{split}/frames_total"] = len(test_ds)
+    final[f"{split}/dataset_hash"] = dataset_hash          # the split's identity (the dataset's config hash)
+    extra = {"exp_name": cfg.exp_name, "seed": int(cfg.seed), "run_dir": str(run.dir), "dataset": str(D.name),
+             "dataset_hash": dataset_hash, "steps": int(step), "batch_size": int(bs),
+             "samples": int(step * bs), "metrics": {k: v for k, v in final.items() if isinstance(v, (int, float))}}
+    path = save_checkpoint(run.dir / "model.pt", model, scale_factor=scale, camera=camera or None, extra=extra)
+    final["model"] = str(path)
+    _record_examples(run, model, test_ds, camera, scale, T.examples, step * bs, min_depth, max_depth)
+    run.log(step * bs, {k: v for k, v in final.items() if isinstance(v, float)}, curve=False)
+    run.finish(final, describe)
+    print_table(f"{cfg.exp_name}: perception={name} on the {split} split of {D.name} ({final[f'{split}/images']} frames, "
+                f"{step} steps x {bs}, {run.wall / 60:.1f} min)", final, describe)
+    print(f"model checkpoint: {path} (perception={name} perception.checkpoint={path})")
+    print(f"run directory: {run.dir}")
+    return final
+
+
+@torch.no_grad()
+def _record_examples(run: Run, model, ds, camera: dict, scale: float | None, n: int, frames: int,
+                     min_depth: float, max_depth: float) -> None:
+    """``n`` evenly spaced frames of ``ds`` with the model's map beside the ground truth, one episode."""
+    from uwrl.perception.metrics import depth_errors
+
+    if n <= 0:
+        return
+    images, values = [], []
+    for i in spaced(len(ds), n):
+        s = ds[i]
+        rgb = s["rgb"][None]
+        hit = s["hit"][0].numpy()
+        im = {f"{TOPIC}/rgb": (s["rgb"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)}
+        if model.output_kind == "depth":
+            pred = (model.predict(rgb, **camera) * (scale or 1.0))[0, 0].numpy().astype(np.float32)
+            gt = np.where(hit, s["depth"][0].numpy(), 0).astype(np.float32)
+            im[f"{TOPIC}/depth_gt"], im[f"{TOPIC}/depth_pred"] = gt, pred
+            e = depth_errors(s["depth"][0], pred, min_depth, max_depth, "none")
+            values.append({"abs_rel": e["abs_rel"], "rmse": e["rmse"]} if e else {})
+        else:
+            pred = model.predict(rgb)[0, 0].numpy()
+            gt = s["transmission"][0].numpy()
+            im[f"{TOPIC}/transmission_gt"] = (np.where(hit, gt, 0) * 255).round().astype(np.uint8)
+            im[f"{TOPIC}/transmission_pred"] = (np.clip(pred, 0, 1) * 255).round().astype(np.uint8)
+            values.append({"transmission_mae": float(np.abs(pred - gt)[hit].mean()) if hit.any() else 0.0})
+        images.append(im)
+    run.record_frames("eval", frames, images, values, {"examples": "perception", "split": str(ds.split)})
