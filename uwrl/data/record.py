@@ -33,14 +33,15 @@ from typing import Any, Callable
 
 import numpy as np
 
+from uwrl.versions import package_versions
+
 from . import format as F
 from .settings import SPLIT_NAMES, DatasetSettings, settings_from
 
 __all__ = ["DATA_DIR", "DatasetError", "StereoRig", "record_scene", "record_dataset", "ensure_dataset",
-           "dataset_dir", "check_manifest", "config_hash", "package_versions"]
+           "dataset_dir", "check_manifest", "config_hash"]
 
 DATA_DIR = Path(__file__).resolve().parents[2] / "data"
-_VERSIONED = ("numpy", "pybullet", "mcap", "opencv-python-headless", "zstandard", "torch", "uwrl")
 
 
 class DatasetError(ValueError):
@@ -51,18 +52,6 @@ def dataset_dir(name: str, root: str | Path | None = None) -> Path:
     """``<root>/<name>``; root defaults to $UWRL_DATA_DIR, else the repository's ``data/``."""
     base = Path(root) if root is not None else Path(os.environ.get("UWRL_DATA_DIR", DATA_DIR))
     return base / name
-
-
-def package_versions() -> dict[str, str]:
-    from importlib import metadata
-
-    out = {"python": platform.python_version()}
-    for name in _VERSIONED:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "absent"
-    return out
 
 
 def config_hash(settings: DatasetSettings) -> str:

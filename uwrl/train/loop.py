@@ -73,6 +73,22 @@ class EpisodeTracker:
         return {"train/episode_return": float(r[:, 0].mean()), "train/success_rate": float(r[:, 1].mean())}
 
 
+def build(cfg, run: Run, resume_state: dict | None):
+    """Env (``trainer.num_envs`` in parallel) and algorithm, restored from ``resume_state`` when
+    resuming; returns ``(env, algo, frames)``."""
+    from uwrl.build import make_algo, make_env
+
+    env = make_env(cfg, cfg.trainer.num_envs, seed=cfg.seed)
+    algo = make_algo(cfg, env)
+    frames = 0
+    if resume_state is not None:
+        algo.load_state_dict(resume_state["algo"])
+        frames = int(resume_state["frames"])
+        run.restore(resume_state)
+        env.core.rng.bit_generator.state = resume_state["env_rng"]
+    return env, algo, frames
+
+
 def evaluate_into(cfg, run: Run, act, split: str, n: int, frames: int, prefix: str = "eval",
                   task_overrides: dict | None = None) -> dict[str, float]:
     """Evaluate ``act`` on ``n`` episodes of ``split``; record them (within the budget); return

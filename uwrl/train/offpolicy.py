@@ -10,8 +10,7 @@ import torch
 from tqdm import tqdm
 from torchrl.collectors import Collector
 
-from uwrl.build import make_algo, make_env
-from uwrl.train.loop import EpisodeTracker, evaluate_into, finish, interrupted
+from uwrl.train.loop import EpisodeTracker, build, evaluate_into, finish, interrupted
 from uwrl.train.run import Interrupted, Run
 
 
@@ -19,14 +18,9 @@ def train_offpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
     T, A = cfg.trainer, cfg.algo
     collector, frames = None, 0
     try:
-        env = make_env(cfg, T.num_envs, seed=cfg.seed)
-        algo = make_algo(cfg, env)
+        env, algo, frames = build(cfg, run, resume_state)
         core = env.core
         if resume_state is not None:
-            algo.load_state_dict(resume_state["algo"])
-            frames = int(resume_state["frames"])
-            run.restore(resume_state)
-            core.rng.bit_generator.state = resume_state["env_rng"]
             bdir = run.ckpt_dir / "buffer"
             if bdir.is_dir():
                 algo.buffer.loads(bdir)

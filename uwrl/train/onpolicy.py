@@ -14,9 +14,8 @@ from tqdm import tqdm
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType
 
-from uwrl.build import make_algo, make_env
 from uwrl.train.curriculum import Curriculum
-from uwrl.train.loop import EpisodeTracker, evaluate_into, finish, interrupted
+from uwrl.train.loop import EpisodeTracker, build, evaluate_into, finish, interrupted
 from uwrl.train.run import Interrupted, Run
 
 
@@ -24,17 +23,11 @@ def train_onpolicy(cfg, run: Run, resume_state: dict | None = None) -> dict:
     T, A = cfg.trainer, cfg.algo
     collector, frames = None, 0
     try:
-        env = make_env(cfg, T.num_envs, seed=cfg.seed)
-        algo = make_algo(cfg, env)
+        env, algo, frames = build(cfg, run, resume_state)
         core = env.core
         curriculum = Curriculum.from_config(T.curriculum) if T.curriculum.enabled else None
-        if resume_state is not None:
-            algo.load_state_dict(resume_state["algo"])
-            frames = int(resume_state["frames"])
-            run.restore(resume_state)
-            core.rng.bit_generator.state = resume_state["env_rng"]
-            if curriculum is not None and resume_state.get("curriculum"):
-                curriculum.load_state_dict(resume_state["curriculum"])
+        if curriculum is not None and resume_state is not None and resume_state.get("curriculum"):
+            curriculum.load_state_dict(resume_state["curriculum"])
         settings = core.describe()          # the configured task (evaluations use it), before any stage
         if curriculum is not None:
             curriculum.apply(core)

@@ -8,7 +8,6 @@ import shutil
 import signal
 import sys
 import time
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +15,7 @@ import torch
 from omegaconf import OmegaConf
 
 from uwrl.recording import RunReader, RunRecorder
-
-VERSIONED = ("uwrl", "torch", "torchrl", "tensordict", "gymnasium", "numpy", "pybullet", "mcap",
-             "rerun-sdk", "hydra-core")
+from uwrl.versions import package_versions
 
 
 class Interrupted(Exception):
@@ -27,16 +24,6 @@ class Interrupted(Exception):
     def __init__(self, signum: int):
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
-
-
-def package_versions() -> dict[str, str]:
-    out = {}
-    for name in VERSIONED:
-        try:
-            out[name] = importlib_metadata.version(name)
-        except importlib_metadata.PackageNotFoundError:
-            out[name] = "absent"
-    return out
 
 
 def seed_everything(seed: int) -> None:
