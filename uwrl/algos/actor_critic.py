@@ -16,6 +16,7 @@ from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, TanhNorm
 from torchrl.objectives import A2CLoss, ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from uwrl.algos.networks import gradient_step
 from uwrl.registry import ALGOS
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
@@ -95,16 +96,11 @@ class ActorCritic:
     def update(self, minibatch) -> dict[str, float]:
         out = self.loss(minibatch)
         loss = sum(v for k, v in out.items() if k.startswith("loss_"))
-        if not torch.isfinite(loss):
-            raise FloatingPointError(f"{self.cfg.name} loss became {loss.item()} at update {self.updates}; "
-                                     "lower algo.lr or algo.reward_scale")
-        self.optim.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm, foreach=True)
-        self.optim.step()
+        grad = gradient_step(loss, self.optim, self.loss.parameters(), self.cfg.max_grad_norm,
+                             f"{self.cfg.name} update {self.updates}", "fix: lower algo.lr or algo.reward_scale")
         self.updates += 1
         row = {f"train/{k}": float(v.detach()) for k, v in out.items() if k.startswith("loss_") or k in ("entropy", "clip_fraction", "kl_approx")}
-        row["train/grad_norm"] = float(grad)
+        row["train/grad_norm"] = grad
         return row
 
     @torch.no_grad()

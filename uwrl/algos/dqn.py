@@ -9,7 +9,7 @@ from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
-from uwrl.algos.networks import build_q_network
+from uwrl.algos.networks import build_q_network, gradient_step
 from uwrl.registry import ALGOS
 
 
@@ -54,16 +54,11 @@ class DQN:
         sample = self.buffer.sample()
         out = self.loss(sample)
         loss = out["loss"]
-        if not torch.isfinite(loss):
-            raise FloatingPointError(f"DQN loss became {loss.item()} at update {self.updates}; "
-                                     "lower algo.lr or check the rewards")
-        self.optim.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.max_grad_norm, foreach=True)
-        self.optim.step()
+        grad = gradient_step(loss, self.optim, self.loss.parameters(), self.cfg.max_grad_norm,
+                             f"DQN update {self.updates}", "fix: lower algo.lr or check the rewards")
         self.target.step()
         self.updates += 1
-        return {"train/loss": loss.item(), "train/grad_norm": float(grad)}
+        return {"train/loss": loss.item(), "train/grad_norm": grad}
 
     @torch.no_grad()
     def act_greedy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -74,3 +74,15 @@ def build_q_network(name: str, obs_shape: tuple[int, ...], n_actions: int, dueli
                     bf16: bool = False, channels_last: bool = False) -> QNetwork:
     torso = NETWORKS.get(name)(tuple(obs_shape))
     return QNetwork(torso, n_actions, dueling=dueling, bf16=bf16, channels_last=channels_last)
+
+
+def gradient_step(loss, optim, params, max_grad_norm: float, what: str, hint: str) -> float:
+    """One optimiser step on ``loss`` with gradient-norm clipping; a non-finite loss is a one-line
+    error (``what`` names the update, ``hint`` the fix). Returns the pre-clip gradient norm."""
+    if not torch.isfinite(loss):
+        raise FloatingPointError(f"{what}: loss became {loss.item()} ({hint})")
+    optim.zero_grad(set_to_none=True)
+    loss.backward()
+    grad = torch.nn.utils.clip_grad_norm_(params, max_grad_norm, foreach=True)
+    optim.step()
+    return float(grad)
