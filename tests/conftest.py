@@ -13,7 +13,26 @@ TINY = ["trainer.total_frames=256", "trainer.num_envs=4", "trainer.frames_per_ba
         "logger.progress=false", "threads=1"]
 # and per algorithm (keys only some algorithms have); non-learned policies only evaluate
 TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000"], "ppo": ["algo.minibatch_size=16"],
-             "a2c": [], "policy_search": [], "random": [], "constant": [], "perception": []}
+             "a2c": [], "policy_search": [], "random": [], "constant": [], "perception": [],
+             "transmission_escape": []}
+# the closed-loop obstacle task: a 128x96 camera (CtrlNet's four convolutions need 96 rows), 12 steps,
+# a sparse field (drawing and loading 90 obstacles per episode is most of a tiny run's time)
+TINY_OBSTACLE = ["sim.camera.width=128", "sim.camera.height=96", "task.max_steps=12", "sim.scene.density=1"]
+
+
+def tiny_perception_checkpoint(name: str, directory) -> str:
+    """An untrained model saved as a checkpoint at the tiny obstacle camera's size (tests only:
+    the experiments need trained ones)."""
+    from uwrl.perception.checkpoint import save_checkpoint
+    from uwrl.perception.models import MODELS
+
+    cls = MODELS[name]
+    fields = {f for f in cls.settings_cls.__dataclass_fields__}
+    settings = cls.settings_cls(**({"height": 96, "width": 128} if "height" in fields else {}))
+    kw = {"scale_factor": 2.5} if cls.monocular else {}
+    if cls.camera_keys:
+        kw["camera"] = {"fx_over_width": 0.6, "baseline": 0.12}
+    return str(save_checkpoint(f"{directory}/{name}.pt", cls(settings), **kw))
 TINY_EVALUATE = ["trainer.final_eval_episodes=4", "logger.progress=false", "threads=1"]
 # trainer=perception: the `tiny` preset with a 64x64 camera (the depth nets' ResNet18 needs more than
 # 32 rows), recorded once per session into a temporary data root; a few steps, validation twice, a
@@ -55,6 +74,10 @@ def train_tiny(tmp_path, request, monkeypatch):
         if base.trainer.name == "perception":
             monkeypatch.setenv("UWRL_DATA_DIR", str(request.getfixturevalue("tiny_data_root")))
         tiny = {"evaluate": TINY_EVALUATE, "perception": TINY_PERCEPTION}.get(base.trainer.name, TINY)
+        if base.task.name == "underwater_obstacle":
+            tiny = [*tiny, *TINY_OBSTACLE]
+        if base.perception.name != "none" and base.trainer.name != "perception":   # a model in the loop
+            tiny = [*tiny, f"perception.checkpoint={tiny_perception_checkpoint(base.perception.name, tmp_path)}"]
         overrides = [f"exp={exp}", *tiny, *TINY_ALGO[base.algo.name], *extra]
         cfg = compose_cfg(overrides)
         d = run_dir or tmp_path / f"{exp}-{len(list(tmp_path.iterdir()))}"

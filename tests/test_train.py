@@ -28,10 +28,13 @@ def test_every_experiment_smoke_runs(exp, train_tiny):
     algo = compose_cfg([f"exp={exp}"]).algo.name
     if algo == "dqn":                                       # value-based: max-Q is a curve
         assert "eval/mean_max_q" in metrics
-    elif metrics["task"].get("vehicle"):                    # the waypoint task reports distances
+    task = compose_cfg([f"exp={exp}"]).task.name
+    if task == "underwater_waypoint":                       # the waypoint task reports distances
         assert {"eval/final_distance", "eval/path_length", "scenario/seed_test/final_distance"} <= set(metrics)
+    elif task == "underwater_obstacle":                     # the obstacle field: progress and collisions
+        assert {"eval/distance_made_good", "eval/collision_rate", "eval/control_hz"} <= set(metrics)
     assert metrics["task"]["max_steps"] > 0                      # settings travel with the figure
-    learned = algo not in ("random", "constant")                # baselines have no curves to draw
+    learned = compose_cfg([f"exp={exp}"]).trainer.name != "evaluate"   # non-learned policies have no curves to draw
     for name in ("config.yaml", "run.mcap", "checkpoints/last.pt") + (("curves.png", "history.json") if learned else ()):
         assert (run_dir / name).exists(), name
 

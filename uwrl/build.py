@@ -20,12 +20,30 @@ def make_core(cfg, num_envs: int, seed: int):
     return TASKS.get(cfg.task.name)(cfg.task, sim, num_envs, seed, threads)
 
 
-def make_env(cfg, num_envs: int, seed: int) -> BatchedTorchEnv:
+def make_observer(cfg, core):
+    """The frozen perception model of ``cfg.perception`` as a :class:`PerceptionObserver` for
+    ``core``'s camera, or None for ``perception=none``."""
+    model = PERCEPTION.get(cfg.perception.name)(cfg.perception)
+    if model is None:
+        return None
+    from uwrl.perception.observe import PerceptionObserver
+
+    o = cfg.perception.observe
+    camera = getattr(core, "camera", None)
+    return PerceptionObserver(model, in_key=o.in_key, out_key=o.out_key, batch_size=o.batch, bf16=o.bf16,
+                              channels_last=o.channels_last, max_depth=float(getattr(camera, "far", 30.0)))
+
+
+def make_env(cfg, num_envs: int, seed: int):
     """The one env factory: task core -> TorchRL face (-> perception transform, when set)."""
     env = BatchedTorchEnv(make_core(cfg, num_envs, seed))
-    perception = PERCEPTION.get(cfg.perception.name)(cfg.perception, env.observation_spec)
-    if perception is not None:
-        raise NotImplementedError("perception in the observation path arrives with the perception suite")
+    observer = make_observer(cfg, env.core)
+    if observer is not None:
+        from torchrl.envs import TransformedEnv
+
+        from uwrl.perception.observe import PerceptionTransform
+
+        env = TransformedEnv(env, PerceptionTransform(observer))   # .core, .obs_key: the base env's
     env.set_seed(seed)
     return env
 

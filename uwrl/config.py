@@ -63,6 +63,19 @@ class ObstacleTaskConfig(ObstacleSettings):
 
 
 @dataclass
+class ObserveConfig:
+    """How a perception model runs in the observation path (uwrl.perception.observe)."""
+    in_key: str = "rgb"                   # the camera images it reads
+    out_key: Optional[str] = None         # where its map goes; null = by output: depth | transmission
+    batch: int = 8                        # images per forward pass
+    bf16: bool = False                    # bfloat16 CPU autocast
+    channels_last: bool = False
+
+    def __post_init__(self) -> None:
+        _check(self.batch >= 1, f"perception.observe.batch must be >= 1 (got {self.batch})")
+
+
+@dataclass
 class NoPerceptionConfig:
     name: str = "none"
     checkpoint: Optional[str] = None
@@ -72,31 +85,36 @@ class NoPerceptionConfig:
 class GeoNetPerceptionConfig(GeoNetSettings):
     name: str = "geonet"
     checkpoint: Optional[str] = None       # a trained model (uwrl.perception.checkpoint); required
+    observe: ObserveConfig = field(default_factory=ObserveConfig)
 
 
 @dataclass
 class MonodepthPerceptionConfig(MonodepthSettings):
     name: str = "monodepth"
     checkpoint: Optional[str] = None
+    observe: ObserveConfig = field(default_factory=ObserveConfig)
 
 
 @dataclass
 class SupervisedDepthPerceptionConfig(SupervisedDepthSettings):
     name: str = "supervised_depth"
     checkpoint: Optional[str] = None
+    observe: ObserveConfig = field(default_factory=ObserveConfig)
 
 
 @dataclass
 class TransmissionCNNPerceptionConfig(TransmissionCNNSettings):
     name: str = "transmission_cnn"
     checkpoint: Optional[str] = None
+    observe: ObserveConfig = field(default_factory=ObserveConfig)
 
 
 # -- algorithms --------------------------------------------------------------------------------
 @dataclass
 class DQNConfig:
     name: str = "dqn"
-    network: str = "nature_cnn"
+    network: str = "nature_cnn"           # nature_cnn | ctrlnet | mlp
+    obs_key: Optional[str] = None         # the observation the network reads; null = the env's (e.g. depth)
     double: bool = True
     dueling: bool = False
     gamma: float = 0.99
@@ -104,6 +122,7 @@ class DQNConfig:
     adam_eps: float = 1.5e-4
     batch_size: int = 32
     buffer_size: int = 100_000
+    replay: str = "tensordict"            # tensordict (TorchRL's) | compact (each frame once, depth as uint16 mm)
     learning_starts: int = 5_000          # frames of random actions before learning
     updates_per_frame: float = 0.25       # gradient steps per environment frame (SB3 train_freq 4 = 0.25)
     target_update: str = "hard"           # hard | soft
@@ -118,6 +137,7 @@ class DQNConfig:
     channels_last: bool = False
 
     def __post_init__(self) -> None:
+        _check(self.replay in ("tensordict", "compact"), f"algo.replay must be tensordict or compact (got {self.replay})")
         _check(self.target_update in ("hard", "soft"), f"algo.target_update must be hard or soft (got {self.target_update})")
         _check(self.loss in ("l2", "smooth_l1"), f"algo.loss must be l2 or smooth_l1 (got {self.loss})")
         _check(0 < self.gamma <= 1, f"algo.gamma must be in (0, 1] (got {self.gamma})")
@@ -205,6 +225,30 @@ class RandomPolicyConfig:
 class ConstantPolicyConfig:
     name: str = "constant"
     action: list[float] = field(default_factory=lambda: [0.0])   # an index, or one value per action dimension
+
+
+@dataclass
+class TransmissionEscapeConfig:
+    """Seed 001's reactive pipeline (uwrl.algos.escape_policy); gains tuned on validation scenes."""
+    name: str = "transmission_escape"
+    obs_key: str = "transmission"         # the perception map it reads
+    window_frac: list[float] = field(default_factory=lambda: [0.5, 0.25])   # silhouette (h, w) / map (h, w)
+    max_mean_transmission: float = 0.5    # best window's mean t above this = no valid direction
+    kp_surge: float = 0.1                 # surge fraction per metre of the window's mean relative depth
+    kp_yaw: float = 2.0                   # yaw-rate fraction per unit of horizontal error (d_x - c_x) / c_x
+    kp_heave: float = 1.0                 # heave-rate fraction per unit of vertical error
+    invalid_surge: float = 0.2            # surge fraction while the direction is invalid
+    invalid_heave: float = 0.5            # heave-up fraction while the direction is invalid
+    beta: Optional[float] = None          # 1/m for -ln t / beta; null = the water's, reference channel
+    draw: bool = True                     # draw the window and direction on the image for the replay
+
+    def __post_init__(self) -> None:
+        _check(len(self.window_frac) == 2 and all(0 < f <= 1 for f in self.window_frac),
+               f"algo.window_frac must be two fractions in (0, 1] (got {list(self.window_frac)})")
+        _check(0 < self.max_mean_transmission <= 1, "algo.max_mean_transmission must be in (0, 1]")
+        _check(min(self.kp_surge, self.kp_yaw, self.kp_heave) >= 0, "algo: the gains must be >= 0")
+        _check(0 <= self.invalid_surge <= 1 and 0 <= self.invalid_heave <= 1,
+               "algo.invalid_surge and invalid_heave must be in [0, 1]")
 
 
 @dataclass
@@ -360,6 +404,7 @@ SCHEMAS = {
                    "transmission_cnn": TransmissionCNNPerceptionConfig},
     "algo": {"dqn": DQNConfig, "ppo": ActorCriticConfig, "a2c": A2CConfig,
              "policy_search": PolicySearchConfig, "random": RandomPolicyConfig, "constant": ConstantPolicyConfig,
+             "transmission_escape": TransmissionEscapeConfig,
              "perception": PerceptionAlgoConfig},
     "trainer": {"offpolicy": TrainerConfig, "onpolicy": OnPolicyTrainerConfig, "evaluate": EvaluateTrainerConfig,
                 "perception": PerceptionTrainerConfig},

@@ -1,2 +1,2 @@
 """Algorithms (learned and non-learned), each registered under its config file's name."""
-from uwrl.algos import actor_critic, baselines, dqn, networks, perception, policy_search  # noqa: F401
+from uwrl.algos import actor_critic, baselines, dqn, escape_policy, networks, perception, policy_search  # noqa: F401

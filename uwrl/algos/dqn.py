@@ -1,5 +1,6 @@
 """DQN on TorchRL: QValueActor + EGreedyModule for acting, DQNLoss (double / dueling switches),
-hard or soft target updates, a uniform replay buffer. The off-policy trainer drives it."""
+hard or soft target updates, a uniform replay buffer (TorchRL's, or ``algo.replay=compact``:
+uwrl.algos.replay, each frame once, depth in 16 bits). The off-policy trainer drives it."""
 from __future__ import annotations
 
 import torch
@@ -10,6 +11,7 @@ from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from uwrl.algos.networks import build_q_network, gradient_step
+from uwrl.algos.replay import CompactReplay
 from uwrl.registry import ALGOS
 
 
@@ -21,10 +23,17 @@ class DQN:
 
     def __init__(self, cfg, env):
         self.cfg = cfg
-        self.obs_key = obs_key = env.obs_key
-        obs_shape = tuple(env.observation_spec[obs_key].shape[1:])
+        self.obs_key = obs_key = cfg.get("obs_key") or env.obs_key
+        if obs_key not in env.observation_spec.keys():
+            raise KeyError(f"algo.obs_key={obs_key} is not an observation of this env ({', '.join(sorted(map(str, env.observation_spec.keys())))}) "
+                           f"(fix: algo.obs_key=<one of them>, or task.observation=both for rgb and depth)")
+        ospec = env.observation_spec[obs_key]
+        obs_shape = tuple(ospec.shape[1:])
         n_actions = int(env.action_spec.space.n)
-        self.qnet = build_q_network(cfg.network, obs_shape, n_actions, cfg.dueling, cfg.bf16, cfg.channels_last)
+        high = float(ospec.space.high.max()) if ospec.dtype.is_floating_point and hasattr(ospec.space, "high") else 1.0
+        # float images (a depth map in m) enter the network in [0, 1]: divided by the spec's bound (the far plane)
+        scale = 1.0 / high if ospec.dtype.is_floating_point and len(obs_shape) == 3 and 0 < high < float("inf") else 1.0
+        self.qnet = build_q_network(cfg.network, obs_shape, n_actions, cfg.dueling, cfg.bf16, cfg.channels_last, scale)
         spec = env.action_spec[0] if env.batch_size else env.action_spec
         self.actor = QValueActor(self.qnet, in_keys=[obs_key], spec=spec)
         self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end,
@@ -36,8 +45,12 @@ class DQN:
         self.target = (HardUpdate(self.loss, value_network_update_interval=cfg.target_update_every)
                        if cfg.target_update == "hard" else SoftUpdate(self.loss, tau=cfg.tau))
         self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, eps=cfg.adam_eps, fused=True)
-        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size),
-                                             sampler=RandomSampler(), batch_size=cfg.batch_size)
+        if cfg.get("replay", "tensordict") == "compact":
+            self.buffer = CompactReplay(obs_key, obs_shape, ospec.dtype, high, cfg.buffer_size, cfg.batch_size,
+                                        n_envs=int(env.batch_size[0]) if env.batch_size else 1, seed=int(torch.randint(0, 2**31 - 1, ()).item()))
+        else:
+            self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size),
+                                                 sampler=RandomSampler(), batch_size=cfg.batch_size)
         self.updates = 0
 
     @property
@@ -46,9 +59,12 @@ class DQN:
 
     def observe(self, batch) -> None:
         """Store a collected batch (env-major, time-minor) and anneal epsilon by its frames."""
-        flat = batch.reshape(-1)
-        self.buffer.extend(flat.exclude("collector") if "collector" in flat.keys() else flat)
-        self.egreedy.step(flat.numel())
+        if isinstance(self.buffer, CompactReplay):
+            self.buffer.extend(batch)
+        else:
+            flat = batch.reshape(-1)
+            self.buffer.extend(flat.exclude("collector") if "collector" in flat.keys() else flat)
+        self.egreedy.step(batch.numel())
 
     def update(self) -> dict[str, float]:
         sample = self.buffer.sample()
@@ -61,8 +77,8 @@ class DQN:
         return {"train/loss": loss.item(), "train/grad_norm": grad}
 
     @torch.no_grad()
-    def act_greedy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        q = self.qnet(obs)
+    def act_greedy(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
+        q = self.qnet(obs[self.obs_key] if isinstance(obs, dict) else obs)
         return q.argmax(-1), q
 
     def state_dict(self) -> dict:

@@ -25,6 +25,25 @@ class NatureCNN(nn.Module):
         return self.net(x)
 
 
+class CtrlNet(nn.Module):
+    """Seed 000's CtrlNet ConvNet: a four-layer fully-convolutional feature extractor on the depth
+    map (no pooling, no fully-connected layer; the dueling heads of :class:`QNetwork` follow).
+    conv 8x8/4 x32, 4x4/2 x64, 3x3/2 x64, 3x3/1 x64: the Nature torso with a fourth, strided
+    layer, which a 416x128 map needs (it leaves 64 x 4 x 22 features instead of 64 x 12 x 48)."""
+
+    def __init__(self, in_shape: tuple[int, ...]):
+        super().__init__()
+        c = in_shape[0]
+        self.net = nn.Sequential(
+            nn.Conv2d(c, 32, 8, 4), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(),
+            nn.Conv2d(64, 64, 3, 2), nn.ReLU(), nn.Conv2d(64, 64, 3, 1), nn.ReLU(), nn.Flatten())
+        with torch.no_grad():
+            self.out_dim = int(self.net(torch.zeros(1, *in_shape)).shape[1])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
 class MLPTorso(nn.Module):
     def __init__(self, in_shape: tuple[int, ...], hidden: int = 256):
         super().__init__()
@@ -38,16 +57,19 @@ class MLPTorso(nn.Module):
 
 NETWORKS.register("nature_cnn")(NatureCNN)
 NETWORKS.register("mlp")(MLPTorso)
+NETWORKS.register("ctrlnet")(CtrlNet)
 
 
 class QNetwork(nn.Module):
     """Torso + head over ``n_actions``. Dueling: ``Q = V + A - mean(A)`` (Wang et al. 2016).
-    uint8 images are scaled to [0, 1] here, so buffers keep the compact uint8 frames."""
+    uint8 images are scaled to [0, 1] here, so buffers keep the compact uint8 frames; float
+    observations are multiplied by ``obs_scale`` (1 / the spec's upper bound, e.g. 1 / far for depth)."""
 
     def __init__(self, torso: nn.Module, n_actions: int, hidden: int = 512, dueling: bool = False,
-                 bf16: bool = False, channels_last: bool = False):
+                 bf16: bool = False, channels_last: bool = False, obs_scale: float = 1.0):
         super().__init__()
         self.torso, self.dueling, self.bf16, self.channels_last = torso, dueling, bf16, channels_last
+        self.obs_scale = float(obs_scale)
         d = torso.out_dim
         if dueling:
             self.value = nn.Sequential(nn.Linear(d, hidden), nn.ReLU(), nn.Linear(hidden, 1))
@@ -58,7 +80,7 @@ class QNetwork(nn.Module):
             self.to(memory_format=torch.channels_last)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = obs.float() / 255.0 if obs.dtype == torch.uint8 else obs.float()
+        x = obs.float() / 255.0 if obs.dtype == torch.uint8 else obs.float() * self.obs_scale
         if self.channels_last and x.dim() == 4:
             x = x.contiguous(memory_format=torch.channels_last)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
@@ -71,9 +93,9 @@ class QNetwork(nn.Module):
 
 
 def build_q_network(name: str, obs_shape: tuple[int, ...], n_actions: int, dueling: bool,
-                    bf16: bool = False, channels_last: bool = False) -> QNetwork:
+                    bf16: bool = False, channels_last: bool = False, obs_scale: float = 1.0) -> QNetwork:
     torso = NETWORKS.get(name)(tuple(obs_shape))
-    return QNetwork(torso, n_actions, dueling=dueling, bf16=bf16, channels_last=channels_last)
+    return QNetwork(torso, n_actions, dueling=dueling, bf16=bf16, channels_last=channels_last, obs_scale=obs_scale)
 
 
 def gradient_step(loss, optim, params, max_grad_norm: float, what: str, hint: str) -> float:

@@ -394,7 +394,9 @@ class ObstacleBatch:
         cmd = np.clip(a, -1.0, 1.0) * self._scale
         return cmd[:, 0], cmd[:, 1], cmd[:, 2]
 
-    def step(self, action):
+    def step(self, action, active: np.ndarray | None = None):
+        """``active`` (n,) bool, optional: only those envs advance (physics and camera); the others
+        keep their state (an evaluator's finished episodes). Their outputs mean nothing."""
         if not self._ready.all():
             raise _err(f"step before reset in env rows {np.flatnonzero(~self._ready)[:8].tolist()} (fix: call reset() first)")
         surge, yaw, heave = self._commands(action)
@@ -406,6 +408,8 @@ class ObstacleBatch:
         collision = np.zeros(self.n, bool)
         prev = self.pos.copy()
         for i, sim in enumerate(self.sims):
+            if active is not None and not active[i]:
+                continue
             sim.step(thr[i])
             collision[i] = bool(sim.collisions())
             self._read(i)

@@ -114,14 +114,10 @@ def _change(net, p, p32, depth, trans, hit, scale: float, transmission: bool) ->
 
 def trained_checkpoints(outputs: str | Path = "outputs") -> dict[str, str]:
     """{model: model.pt} of the latest finished run of each perception experiment under ``outputs``."""
-    from uwrl.perception.checkpoint import TRAIN_EXPERIMENT
+    from uwrl.perception.checkpoint import latest_checkpoint
 
-    found = {}
-    for name, exp in TRAIN_EXPERIMENT.items():
-        runs = sorted(Path(outputs).glob(f"{exp}/*/model.pt"))
-        if runs:
-            found[name] = str(runs[-1])
-    return found
+    found = {name: latest_checkpoint(name, outputs) for name in MODEL_NAMES}
+    return {k: str(v) for k, v in found.items() if v is not None}
 
 
 @torch.no_grad()

@@ -29,7 +29,7 @@ from uwrl.perception.models import MODELS
 from uwrl.perception.models.base import PerceptionNet
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "TRAIN_EXPERIMENT", "CheckpointError", "checkpoint_payload",
-           "save_checkpoint", "load_checkpoint", "model_from_checkpoint"]
+           "save_checkpoint", "load_checkpoint", "model_from_checkpoint", "latest_checkpoint"]
 
 FORMAT = "uwrl-perception"
 FORMAT_VERSION = 1
@@ -80,12 +80,28 @@ def save_checkpoint(path: str | os.PathLike, model: PerceptionNet, **kw) -> Path
     return path
 
 
+def latest_checkpoint(name: str, outputs: str | os.PathLike = "outputs") -> Optional[Path]:
+    """``model.pt`` of the newest finished run (one with metrics.json) of the experiment that
+    trains ``name`` under ``outputs`` (timestamped run names sort), or None."""
+    exp = TRAIN_EXPERIMENT.get(name)
+    runs = sorted(p.parent for p in Path(outputs).glob(f"{exp}/*/metrics.json")) if exp else []
+    runs = [r for r in runs if (r / "model.pt").is_file()]
+    return runs[-1] / "model.pt" if runs else None
+
+
 def load_checkpoint(path: Optional[str | os.PathLike], expect: Optional[str] = None) -> dict[str, Any]:
-    """Read and check a checkpoint; ``expect`` the model name it must hold."""
+    """Read and check a checkpoint; ``expect`` the model name it must hold. ``path="latest"``:
+    the newest finished run of the model's training experiment under ``outputs/``."""
     who = f"perception={expect}" if expect else "perception"
     if path is None or str(path).strip() in ("", "None", "null"):
         raise CheckpointError(f"{who} needs a trained checkpoint and perception.checkpoint is not set "
                               f"(untrained weights are never used; {_fix(expect)})")
+    if str(path).strip() == "latest":
+        found = latest_checkpoint(expect) if expect else None
+        if found is None:
+            raise CheckpointError(f"{who}: perception.checkpoint=latest, but outputs/{TRAIN_EXPERIMENT.get(expect or '', '<exp>')} "
+                                  f"has no finished run with a model.pt ({_fix(expect)})")
+        path = found
     p = Path(path).expanduser()
     if not p.is_file():
         raise CheckpointError(f"{who}: checkpoint {p} does not exist ({_fix(expect)})")

@@ -2,14 +2,18 @@
 its end. Works for any task core: discrete or continuous actions, images or state."""
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
 import torch
 from omegaconf import OmegaConf, open_dict
 
-from uwrl.build import make_core
+from uwrl.build import make_core, make_observer
 from uwrl.splits import split_seed
+
+# the task's per-episode quantities reported as the mean of their final values (where a task has them)
+FINAL_VALUES = ("distance_made_good",)
 
 
 def with_task(cfg, overrides: dict | None):
@@ -24,22 +28,47 @@ def with_task(cfg, overrides: dict | None):
 
 
 def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_overrides: dict | None = None) -> dict:
-    """Run ``n_episodes`` episodes (seeds of ``split``) with ``act(obs) -> (actions, q|None)``.
+    """Run ``n_episodes`` episodes (seeds of ``split``) with ``act(obs) -> (actions, q|None)`` or
+    ``(actions, q|None, {topic: (B, ...) images})`` (what the policy wants drawn, e.g. its chosen
+    direction). ``cfg.perception`` (when not none) runs on the observations first, as in training.
 
-    Metrics: success rate (and every other ``success*`` flag the task reports), mean return and
-    length, mean max-Q (value-based policies); where the task reports ``distance`` (to a goal),
-    the final distance, the time to first come within each of ``core.success_radii`` and the
-    path length of the first three pose entries (the position). The first ``keep`` episodes'
-    per-step data come back for recording.
+    Metrics: success rate and the rate of every other boolean the task reports (``collision``,
+    ``escape``, ``success_10cm`` ...), mean return and length, mean max-Q (value-based
+    policies), ``control_hz`` (vehicle steps per wall-clock second of the whole loop: render,
+    perception and policy, the batch of ``n_episodes`` together), the mean final value of each
+    of ``FINAL_VALUES`` the task reports; where the task reports ``distance`` (to a goal), the
+    final distance, the time to first come within each of ``core.success_radii`` and the path
+    length of the first three pose entries (the position). The first ``keep`` episodes'
+    per-step data come back for recording, with every image observation (ground truth and
+    predicted maps) as extra image topics.
     """
-    core = make_core(with_task(cfg, task_overrides), n_episodes, split_seed(split))
+    cfg = with_task(cfg, task_overrides)
+    core = make_core(cfg, n_episodes, split_seed(split))
+    observer = make_observer(cfg, core)
+
+    def perceive(o, prev=None, rows=None):
+        """The observer's maps for all envs, or only for ``rows`` (the others keep ``prev``)."""
+        if observer is None:
+            return o
+        o = o if isinstance(o, dict) else {observer.in_key: o}
+        if prev is None or rows is None or rows.all():
+            return observer(o)
+        idx = np.flatnonzero(rows)
+        out = {k: v.copy() for k, v in prev.items()}
+        for k, v in observer({k: v[idx] for k, v in o.items()}).items():
+            out[k][idx] = v
+        return out
+
+    # a core that can leave finished episodes standing (no physics, no render) is told which run on
+    partial = "active" in inspect.signature(core.step).parameters
     discrete = hasattr(core.action_space, "n")
-    obs = core.reset()
+    obs = obs_prev = perceive(core.reset())
     n = n_episodes
     active = np.ones(n, bool)
     ret = np.zeros(n, np.float64)
     length = np.zeros(n, np.int64)
     flags: dict[str, np.ndarray] = {}
+    finals: dict[str, np.ndarray] = {}
     final_distance = np.full(n, np.nan)
     radii = list(getattr(core, "success_radii", ()))
     arrive = {r: np.full(n, np.nan) for r in radii}
@@ -50,30 +79,58 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     camera = core.camera_topic is not None
     row = (lambda o, i: {k: v[i] for k, v in o.items()}) if isinstance(obs, dict) else (lambda o, i: o[i])
     frame = lambda o, i: np.array(core.camera_frame(row(o, i)))  # noqa: E731
+    base = core.camera_topic.rsplit("/", 1)[0] if camera else ""
+
+    def maps(o, i, drawn=None) -> dict:
+        """Every single-channel float map of the observation (depth, its ground truth, transmission)
+        as an image topic beside the camera, depth as 16-bit millimetres; and what the policy drew."""
+        out = {}
+        if isinstance(o, dict):
+            for k, v in o.items():
+                a = np.asarray(v[i])
+                if a.dtype.kind == "f" and a.ndim == 3 and a.shape[0] == 1:
+                    a = a[0]
+                    out[f"{base}/{k}"] = (np.clip(np.rint(a * 1000), 0, 65535).astype(np.uint16)
+                                          if not k.startswith("transmission") else (np.clip(a, 0, 1) * 255).astype(np.uint8))
+        for k, v in (drawn or {}).items():
+            out[f"{base}/{k}"] = np.asarray(v[i])
+        return out
+
     pose0 = core.pose_vector()
     kept = [{"frames": [frame(obs, i)] if camera else [], "pose": [pose0[i]], "action": [], "reward": [],
-             "done": [], "q": [], **({} if camera else {"state": [obs[i].copy()]})} for i in range(min(keep, n))]
+             "done": [], "q": [], **({"images": [maps(obs, i)]} if camera else {"state": [obs[i].copy()]})}
+            for i in range(min(keep, n))]
     if hasattr(core, "scene_boxes"):   # static geometry (obstacles) of each kept episode
         for i, ep in enumerate(kept):
             ep["scene"] = core.scene_boxes(i)
     t0 = time.perf_counter()
     steps = 0
     while active.any():
-        action, q = act({k: torch.from_numpy(v) for k, v in obs.items()} if isinstance(obs, dict)
-                        else torch.from_numpy(obs))
+        out = act({k: torch.as_tensor(v) for k, v in obs.items()} if isinstance(obs, dict) else torch.from_numpy(obs))
+        action, q = out[0], out[1]
+        drawn = out[2] if len(out) > 2 else None
+        if kept and drawn:       # the policy's drawing of this step goes with the frame it acted on
+            for i, ep in enumerate(kept):
+                if active[i]:
+                    ep["images"][-1].update(maps({}, i, drawn))
         action = action.numpy().astype(np.int64) if discrete else action.numpy()
         if q is not None:
             qmax = q.max(-1).values.numpy()
             maxq_sum += float(qmax[active].sum())
             maxq_count += int(active.sum())
-        obs, r, term, trunc, info = core.step(action)
+        obs, r, term, trunc, info = core.step(action, active=active) if partial else core.step(action)
+        obs = perceive(obs, obs_prev, active) if partial else perceive(obs)
+        obs_prev = obs
         steps += 1
         ret[active] += r[active]
         length[active] += 1
         done = term | trunc
         for k, v in info.items():
-            if k.startswith("success"):
-                flags[k] = flags.get(k, np.zeros(n, bool)) | (active & np.asarray(v, bool))
+            v = np.asarray(v)
+            if v.dtype == bool and v.shape == (n,):
+                flags[k] = flags.get(k, np.zeros(n, bool)) | (active & v)
+            elif k in FINAL_VALUES:
+                finals.setdefault(k, np.zeros(n))[active] = v[active]
         if "distance" in info:
             d = np.asarray(info["distance"], np.float64)
             final_distance[active] = d[active]
@@ -91,6 +148,7 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
                 ep["q"].append(q[i].numpy().copy() if q is not None else None)
                 if camera:
                     ep["frames"].append(frame(obs, i))
+                    ep["images"].append(maps(obs, i))
                 else:                      # state tasks record the state beside each step
                     ep["state"].append(obs[i].copy())
                 ep["pose"].append(info["pose"][i].copy())
@@ -100,7 +158,10 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     for i, ep in enumerate(kept):
         ep.update(ret=float(ret[i]), success=bool(success[i]), seed_split=split, index=i)
     metrics = {"success_rate": float(success.mean()), "mean_return": float(ret.mean()),
-               "mean_length": float(length.mean())}
+               "mean_length": float(length.mean()), "control_hz": float(length.sum()) / max(wall, 1e-9)}
+    for k, v in finals.items():
+        metrics[k] = float(v.mean())
+        metrics[f"{k}_std"] = float(v.std())
     if maxq_count:
         metrics["mean_max_q"] = maxq_sum / maxq_count
     for k, v in sorted(flags.items()):

@@ -157,8 +157,9 @@ class Run:
         if rec is None:
             return False
         images = ep["frames"] if camera_topic else []
+        maps = ep.get("images") or []  # per state: {topic: image} beside the camera (depth maps, drawings)
         n_steps = len(ep["pose"])      # states s_0 .. s_T (images, when there are any, likewise)
-        approx = sum(im.size for im in images) // 3 + 200 * n_steps
+        approx = (sum(im.size for im in images) + sum(a.nbytes for m in maps for a in m.values())) // 3 + 200 * n_steps
         if not rec.has_room(approx):
             return False
         eid = self.episode_id
@@ -175,6 +176,8 @@ class Run:
             ts = t + (s + 1) * dt
             if images:
                 rec.image(camera_topic, ts, images[s], frame_id="camera", encoding=enc)
+            for topic, a in (maps[s] if s < len(maps) else {}).items():   # 16-bit depth and uint8 as PNG
+                rec.image(topic, ts, a, frame_id="camera", encoding=None if enc is None else "png")
             for topic, pts in pose_topics(ep["pose"][s]).items():
                 if len(pts) == 1:
                     rec.pose(topic, ts, pts[0], (0, 0, 0, 1))

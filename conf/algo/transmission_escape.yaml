@@ -1,0 +1,3 @@
+defaults:
+  - /schema/algo/transmission_escape@_here_
+  - _self_

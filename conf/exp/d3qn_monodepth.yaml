@@ -1,0 +1,15 @@
+# @package _global_
+# Seed 000's recipe (variant b): underwater RGB -> GeoNet depth (frozen, its checkpoint's fixed
+# training-split scale, never ground truth) -> CtrlNet, trained and evaluated on predicted depth.
+# perception.checkpoint=latest: the newest finished `make train EXP=geonet_depth` run.
+defaults:
+  - d3qn_simdepth
+  - override /perception: geonet
+
+exp_name: d3qn_monodepth
+perception:
+  checkpoint: latest
+  observe:
+    in_key: rgb
+    out_key: depth            # the prediction takes depth's place; the ground truth moves to depth_gt
+    batch: 8

@@ -1,0 +1,22 @@
+# @package _global_
+# Seed 001 in closed loop, no learning: transmission CNN (frozen; the newest finished
+# `make train EXP=transmission_cnn`) -> direction of escape -> P controllers on the continuous
+# (surge, yaw rate, heave rate) mode. Gains tuned on validation scenes only:
+#   make sweep EXP=transmission_escape ARGS="trainer.split=val trainer.final_eval_episodes=16 algo.kp_yaw=1,2,4"
+# and the winner written here; then `make train EXP=transmission_escape` scores the 50 test episodes.
+defaults:
+  - /shared/obstacle_closed_loop
+  - override /perception: transmission_cnn
+  - override /algo: transmission_escape
+  - override /trainer: evaluate
+
+exp_name: transmission_escape
+task:
+  action_mode: continuous
+perception:
+  checkpoint: latest
+  observe:
+    in_key: rgb
+    out_key: transmission
+trainer:
+  final_eval_episodes: 50
