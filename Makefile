@@ -10,7 +10,7 @@ EPISODE ?=
 DATASET ?=
 RUNS  ?=
 
-.PHONY: help venv train sweep dataset eval replay bench depth-table test test-full clean
+.PHONY: help venv train sweep dataset eval replay bench depth-table obstacle-table test test-full clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -46,6 +46,9 @@ bench: $(STAMP)  ## performance suite: table + outputs/bench/bench.json
 
 depth-table: $(STAMP)  ## depth methods on one test split (seed 000 Table 1): make depth-table [RUNS="<run> <run>"]
 	$(PY) -m uwrl.cli.depth_table $(RUNS) $(ARGS)
+
+obstacle-table: $(STAMP)  ## closed-loop pipelines on the same test episodes (markdown, JSON, reward curves)
+	$(PY) -m uwrl.cli.obstacle_table $(ARGS)
 
 test: $(STAMP)  ## fast test suite (CI)
 	$(PY) -m pytest $(ARGS)

@@ -246,3 +246,33 @@ def test_obstacle_evaluation_reports_collisions_and_distance_made_good(train_tin
     m = json.loads((run_dir / "metrics.json").read_text())
     assert m["eval/collision_rate"] == 1.0 and m["eval/success_rate"] == 0.0
     assert 14.0 < m["eval/distance_made_good"] < 15.0
+
+
+def _fake_run(outputs, exp, stamp, made_good, task, sub=None, frames=0):
+    d = outputs / exp / stamp
+    (d / (sub or "")).mkdir(parents=True, exist_ok=True)
+    m = {"eval/distance_made_good": made_good, "eval/distance_made_good_std": 0.5, "eval/collision_rate": 0.5,
+         "eval/success_rate": 0.1, "eval/mean_return": 1.0, "eval/control_hz": 50.0, "task": task}
+    (d / "metrics.json").write_text(json.dumps({**m, "frames": frames, "wall_s": 60.0}))
+    if sub:
+        (d / sub / "metrics.json").write_text(json.dumps({**m, "eval/distance_made_good": made_good / 2}))
+    return d
+
+
+def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tmp_path):
+    from uwrl.cli.obstacle_table import build_table, to_markdown
+
+    task = {"control_hz": 10.0, "max_steps": 300, "scene": {"density": 10.0}, "camera": "416x128", "water": "coastal_1C",
+            "physics_hz": 240.0, "success_distance_m": 15.0}
+    _fake_run(tmp_path, "obstacle_straight", "2026-01-01_00-00-00", 9.0, task)
+    _fake_run(tmp_path, "obstacle_straight", "2026-01-02_00-00-00", 5.0, task)
+    _fake_run(tmp_path, "d3qn_simdepth", "2026-01-01_00-00-00", 10.0, task, sub="eval_geonet", frames=100)
+    t = build_table(tmp_path)
+    by = {r["label"]: r for r in t["rows"]}
+    assert by["straight ahead"]["distance_made_good"] == 5.0                  # the newest run
+    assert by["d3qn (a) simulator depth"]["vs_straight"] == pytest.approx(2.0)
+    assert by["d3qn (a) evaluated on GeoNet depth"]["distance_made_good"] == 5.0
+    assert "10.00 ± 0.50" in to_markdown(t)
+    _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
+    with pytest.raises(ValueError, match="max_steps"):
+        build_table(tmp_path)

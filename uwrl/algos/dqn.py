@@ -25,7 +25,7 @@ class DQN:
         self.cfg = cfg
         self.obs_key = obs_key = cfg.get("obs_key") or env.obs_key
         if obs_key not in env.observation_spec.keys():
-            raise KeyError(f"algo.obs_key={obs_key} is not an observation of this env ({', '.join(sorted(map(str, env.observation_spec.keys())))}) "
+            raise ValueError(f"algo.obs_key={obs_key} is not an observation of this env ({', '.join(sorted(map(str, env.observation_spec.keys())))}) "
                            f"(fix: algo.obs_key=<one of them>, or task.observation=both for rgb and depth)")
         ospec = env.observation_spec[obs_key]
         obs_shape = tuple(ospec.shape[1:])

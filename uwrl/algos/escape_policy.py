@@ -60,7 +60,7 @@ class TransmissionEscape:
                              "(fix: task.action_mode=continuous)")
         self.key = cfg.obs_key
         if self.key not in env.observation_spec.keys():
-            raise KeyError(f"algo=transmission_escape reads '{self.key}', not in the observation "
+            raise ValueError(f"algo=transmission_escape reads '{self.key}', not in the observation "
                            f"(fix: perception=transmission_cnn perception.checkpoint=latest)")
         core = env.core
         sim = core.sims[0]

@@ -1,6 +1,11 @@
 """``make eval RUN=<run dir>``: evaluation without exploration (greedy / mean action) of the
 run's last checkpoint on the test seeds and the experiment's scenarios, into
-``<run dir>/eval/`` (metrics.json, table.md, and run.mcap for ``make replay``)."""
+``<run dir>/eval/`` (metrics.json, table.md, and run.mcap for ``make replay``).
+
+``ARGS="--perception geonet"`` evaluates the same policy with that perception model in its
+observation path instead of the run's own (e.g. a CtrlNet trained on the simulator's depth, run
+on GeoNet's), into ``<run dir>/eval_<name>/``; ``--checkpoint`` picks the model (default
+``latest``: the newest finished training run of it)."""
 from __future__ import annotations
 
 import argparse
@@ -11,7 +16,30 @@ from pathlib import Path
 from uwrl.cli.common import USER_ERRORS, fail
 
 
-def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test") -> dict:
+def with_perception(cfg, name: str, checkpoint: str, out_key: str | None):
+    """``cfg`` with ``perception=<name>`` composed from conf/perception/ and its checkpoint set."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf, open_dict
+
+    from uwrl.cli.common import CONF_DIR, known_options
+
+    from uwrl.cli.train import resolve_latest
+
+    if name not in known_options("perception"):
+        raise ValueError(f"unknown perception '{name}'; known: {', '.join(known_options('perception'))}")
+    if checkpoint == "latest":
+        checkpoint = resolve_latest(name)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        p = compose("config", overrides=[f"perception={name}", f"perception.checkpoint={checkpoint}"]
+                    + ([f"perception.observe.out_key={out_key}"] if out_key else [])).perception
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        cfg.perception = OmegaConf.to_container(p, resolve=True)
+    return cfg
+
+
+def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test", perception: str | None = None,
+                 checkpoint: str = "latest") -> dict:
     import torch
     from omegaconf import OmegaConf
 
@@ -23,18 +51,22 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     if not cfg_path.is_file():
         raise FileNotFoundError(f"{cfg_path} missing (fix: RUN must be a run directory made by make train)")
     cfg = OmegaConf.load(cfg_path)
+    if perception:
+        cfg = with_perception(cfg, perception, checkpoint, cfg.algo.get("obs_key"))
     state = Run.load(run_dir)
     torch.set_num_threads(cfg.threads or 1)
     n = episodes or cfg.trainer.final_eval_episodes
     algo = make_algo(cfg, make_env(cfg, 1, seed=cfg.seed))
     algo.load_state_dict(state["algo"])
-    out_dir = run_dir / "eval"
+    out_dir = run_dir / (f"eval_{perception}" if perception else "eval")
     out_dir.mkdir(exist_ok=True)
     rec = Run(out_dir, cfg)
     metrics = evaluate_final(cfg, rec, algo.act_greedy, int(state["frames"]), n, split)
     rec.close()
     settings = make_core(cfg, 1, seed=0).describe()
     metrics.update({"eval/split": split, "eval/episodes": n, "checkpoint_frames": int(state["frames"])})
+    if perception:
+        metrics["eval/perception"] = f"{perception} ({cfg.perception.checkpoint})"
     (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))
     lines = ["| metric | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in metrics.items()]
     lines.append("\ntask: " + ", ".join(f"{k}={v}" for k, v in settings.items()))
@@ -49,12 +81,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("run_dir", type=Path)
     p.add_argument("--episodes", type=int, default=None)
     p.add_argument("--split", default="test", choices=["val", "test"])
+    p.add_argument("--perception", default=None, help="run the policy on this perception model's maps instead")
+    p.add_argument("--checkpoint", default="latest", help="its checkpoint (default: latest)")
     a = p.parse_args(argv)
     if not a.run_dir.is_dir():
         print(f"make eval: {a.run_dir} is not a directory (fix: RUN=outputs/<exp>/<timestamp>)", file=sys.stderr)
         return 2
     try:
-        evaluate_run(a.run_dir, a.episodes, a.split)
+        evaluate_run(a.run_dir, a.episodes, a.split, a.perception, a.checkpoint)
     except USER_ERRORS as e:
         fail("make eval", e)
     return 0

@@ -90,6 +90,13 @@ def resume_config(cfg: DictConfig, overrides: list[str]) -> DictConfig:
     return saved
 
 
+def resolve_latest(name: str) -> str:
+    """``perception.checkpoint=latest`` → the newest finished training run's model.pt (or the one-line error)."""
+    from uwrl.perception.checkpoint import load_checkpoint
+
+    return load_checkpoint("latest", name)["path"]
+
+
 def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: list[str] | None = None) -> dict:
     import torch
 
@@ -114,6 +121,8 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
         raise ValueError(f"device '{cfg.device}' is not supported yet (fix: device=cpu)")
     with open_dict(cfg):
         cfg.threads = cfg.threads or (1 if multirun else (os.cpu_count() or 1))
+        if cfg.trainer.name != "perception" and cfg.perception.get("checkpoint") == "latest":
+            cfg.perception.checkpoint = resolve_latest(cfg.perception.name)   # the run's config names the file
     torch.set_num_threads(cfg.threads)
     seed_everything(cfg.seed)
     algo_cls = ALGOS.get(cfg.algo.name)

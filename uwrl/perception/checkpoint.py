@@ -44,7 +44,7 @@ class CheckpointError(ValueError):
 
 def _fix(name: Optional[str]) -> str:
     exp = TRAIN_EXPERIMENT.get(name or "", "<exp>")
-    return f"fix: make train EXP={exp}, then perception.checkpoint=<its run dir>/<checkpoint>.pt"
+    return f"fix: make train EXP={exp}, then perception.checkpoint=latest (or <its run dir>/model.pt)"
 
 
 def checkpoint_payload(model: PerceptionNet, *, scale_factor: Optional[float] = None,

@@ -70,7 +70,7 @@ class PerceptionObserver:
 
     def __call__(self, obs: dict) -> dict:
         if self.in_key not in obs:
-            raise KeyError(f"perception reads observation key '{self.in_key}', the env gives {sorted(obs)} "
+            raise ValueError(f"perception reads observation key '{self.in_key}', the env gives {sorted(obs)} "
                            f"(fix: task.observation=both or rgb, or perception.in_key=<one of them>)")
         out = dict(obs)
         pred = self.predict(obs[self.in_key])

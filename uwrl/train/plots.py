@@ -13,6 +13,7 @@ PANELS = (("eval/success_rate", "train/success_rate", "success rate"),
           ("eval/mean_return", "train/episode_return", "return"),
           ("eval/mean_max_q", None, "mean max Q"),
           ("eval/final_distance", None, "final distance to goal (m)"),
+          ("eval/distance_made_good", None, "distance made good (m)"),
           ("train/stage_beta", None, "curriculum beta (m)"),
           ("val/abs_rel", None, "val depth ARD (abs_rel)"),           # trainer=perception
           ("val/a1", None, "val depth delta < 1.25"),

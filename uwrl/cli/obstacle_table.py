@@ -1,0 +1,158 @@
+"""``make obstacle-table``: every closed-loop pipeline on the same test episodes of the obstacle field.
+
+    python -m uwrl.cli.obstacle_table [--outputs outputs] [--out outputs/obstacle_table]
+
+Rows: the latest finished run (one with ``metrics.json``) of each obstacle experiment under
+``--outputs`` — the d3qn variants (CtrlNet on simulator depth, on GeoNet depth, on raw RGB),
+the d3qn-on-simulator-depth policy evaluated on GeoNet depth (``make eval RUN=<its run>
+ARGS="--perception geonet"``, read from ``<run>/eval_geonet/``), transmission escape and the two
+baselines (straight ahead, random). Columns: distance made good (mean ± std, m), collision rate,
+success rate (crossed the field), mean return, control rate (vehicle steps per wall-clock
+second of the whole loop in the batched evaluation: render + perception + policy), and the
+training budget. Rows scored on other test episodes (another task setting or count) are refused.
+
+Writes ``table.md``, ``table.json`` and ``reward_curves.png`` (training return of each d3qn run
+against frames and wall time) into ``--out``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from uwrl.cli.common import USER_ERRORS, fail
+
+# (experiment, evaluation dir inside its run, row label, pipeline)
+ROWS = (("d3qn_simdepth", "", "d3qn (a) simulator depth", "sim depth -> CtrlNet"),
+        ("d3qn_monodepth", "", "d3qn (b) GeoNet depth (seed 000)", "RGB -> GeoNet -> CtrlNet"),
+        ("d3qn_simdepth", "eval_geonet", "d3qn (a) evaluated on GeoNet depth", "RGB -> GeoNet -> CtrlNet(a)"),
+        ("d3qn_rgb", "", "d3qn (c) raw RGB (ablation)", "RGB -> CtrlNet"),
+        ("transmission_escape", "", "transmission escape (seed 001)", "RGB -> transmission CNN -> escape -> P"),
+        ("obstacle_straight", "", "straight ahead", "constant 0.6 m/s"),
+        ("obstacle_random", "", "random actions", "uniform over the 10 actions"))
+# (metrics key, column, format)
+COLUMNS = (("distance_made_good", "made good (m)", "{:.2f}"), ("collision_rate", "collision", "{:.2f}"),
+           ("success_rate", "crossed", "{:.2f}"), ("mean_return", "return", "{:.2f}"),
+           ("control_hz", "control (Hz)", "{:.0f}"))
+# task settings that must agree between rows (the same test episodes)
+SAME_TASK = ("control_hz", "physics_hz", "max_steps", "scene", "camera", "water", "success_distance_m")
+
+
+def latest_run(outputs: Path, exp: str) -> Path | None:
+    done = sorted(p.parent for p in (outputs / exp).glob("*/metrics.json"))
+    return done[-1] if done else None
+
+
+def _row(run: Path, sub: str, label: str, pipeline: str) -> dict | None:
+    path = run / sub / "metrics.json" if sub else run / "metrics.json"
+    if not path.is_file():
+        return None
+    m = json.loads(path.read_text())
+    base = json.loads((run / "metrics.json").read_text())
+    row = {"label": label, "pipeline": pipeline, "run": str(run / sub if sub else run),
+           "episodes": m.get("eval/episodes"),
+           "distance_made_good_std": m.get("eval/distance_made_good_std"),
+           "frames": base.get("frames", 0), "train_minutes": round(base.get("wall_s", 0.0) / 60, 1),
+           "task": {k: m.get("task", base.get("task", {})).get(k) for k in SAME_TASK}}
+    for k, _, _ in COLUMNS:
+        row[k] = m.get(f"eval/{k}")
+    if row["distance_made_good"] is None:
+        raise ValueError(f"{path}: no eval/distance_made_good (fix: a run of the obstacle experiments)")
+    return row
+
+
+def build_table(outputs: Path) -> dict:
+    rows = []
+    for exp, sub, label, pipeline in ROWS:
+        run = latest_run(outputs, exp)
+        if run is not None:
+            r = _row(run, sub, label, pipeline)
+            if r is not None:
+                rows.append(r)
+    if not rows:
+        raise FileNotFoundError(f"no finished obstacle runs under {outputs} (fix: make train EXP=obstacle_straight, "
+                                f"EXP=d3qn_simdepth, ...; see README)")
+    first = rows[0]["task"]
+    for r in rows[1:]:
+        if r["task"] != first:
+            diff = [k for k in SAME_TASK if r["task"].get(k) != first.get(k)]
+            raise ValueError(f"{r['run']} ran other test episodes than {rows[0]['run']} (differs in {', '.join(diff)}) "
+                             f"(fix: rerun it with the shared obstacle_closed_loop settings)")
+    straight = next((r["distance_made_good"] for r in rows if r["label"] == "straight ahead"), None)
+    for r in rows:
+        r["vs_straight"] = r["distance_made_good"] / straight if straight else None
+    return {"task": first, "rows": rows}
+
+
+def to_markdown(t: dict) -> str:
+    task = t["task"]
+    lines = [f"Closed loop in the obstacle field, the same test episodes for every row (control {task['control_hz']} Hz, "
+             f"{task['max_steps']} steps, camera {task['camera']}, water {task['water']}, the field's north edge "
+             f"{task['success_distance_m']} m ahead).", "",
+             "| pipeline | " + " | ".join(c for _, c, _ in COLUMNS) + " | × straight | training |",
+             "|---|" + "---:|" * (len(COLUMNS) + 1) + "---|"]
+    for r in t["rows"]:
+        cells = []
+        for k, _, f in COLUMNS:
+            v = r[k]
+            cell = "–" if v is None else f.format(v)
+            if k == "distance_made_good" and r.get("distance_made_good_std") is not None:
+                cell += f" ± {r['distance_made_good_std']:.2f}"
+            cells.append(cell)
+        vs = "–" if r["vs_straight"] is None else f"{r['vs_straight']:.2f}"
+        train = f"{r['frames']} frames, {r['train_minutes']} min" if r["frames"] else "none"
+        lines.append(f"| {r['label']} ({r['pipeline']}) | " + " | ".join(cells) + f" | {vs} | {train} |")
+    lines += ["", "Runs: " + "; ".join(r["run"] for r in t["rows"])]
+    return "\n".join(lines) + "\n"
+
+
+def plot_rewards(t: dict, path: Path) -> bool:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [(r["label"], Path(r["run"])) for r in t["rows"] if r["frames"] and (Path(r["run"]) / "history.json").is_file()]
+    if not runs:
+        return False
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.4))
+    for label, run in runs:
+        h = [x for x in json.loads((run / "history.json").read_text()) if "train/episode_return" in x]
+        a.plot([x["frames"] for x in h], [x["train/episode_return"] for x in h], label=label)
+        b.plot([x["wall_s"] / 60 for x in h], [x["train/episode_return"] for x in h], label=label)
+    a.set_xlabel("frames")
+    b.set_xlabel("wall time (min)")
+    for ax in (a, b):
+        ax.set_ylabel("training episode return (last 100)")
+        ax.grid(alpha=0.3)
+    a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="make obstacle-table", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--outputs", type=Path, default=Path("outputs"))
+    p.add_argument("--out", type=Path, default=None, help="default: <outputs>/obstacle_table")
+    a = p.parse_args(argv)
+    try:
+        table = build_table(a.outputs)
+    except USER_ERRORS as e:
+        fail("obstacle-table", e, code=2)
+    out = a.out or a.outputs / "obstacle_table"
+    out.mkdir(parents=True, exist_ok=True)
+    md = to_markdown(table)
+    (out / "table.md").write_text(md)
+    (out / "table.json").write_text(json.dumps(table, indent=2))
+    plotted = plot_rewards(table, out / "reward_curves.png")
+    print(md)
+    print(f"written: {out / 'table.md'}, {out / 'table.json'}" + (f", {out / 'reward_curves.png'}" if plotted else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
