@@ -21,6 +21,13 @@ perception:
   width: 416
   lr: 1.0e-4
   batch_size: 4
+  # zeros outside the source image (SfMLearner's / GeoNet's sampler). With border padding the first
+  # full run collapsed: every disparity saturated at 1 (depth = min_depth) by step 200, because
+  # warping far out of view resamples the hazy border colour, which matches the water-filled
+  # target better than any true depth (photometric 0.001 against 0.008-0.02 for no motion at all);
+  # validation ARD froze at 0.389. In a 50-step diagnostic border padding drove the disparity up
+  # (0.43 -> 0.63, its spread falling), zeros held it (0.39).
+  padding: zeros
 trainer:
   total_steps: 800
   epochs: 0

@@ -312,6 +312,71 @@ def bench_uwrl(num_envs: int, fast: bool) -> dict:
             "settings": f"TorchRL Collector + DQNLoss, same network/batch/buffer/target/updates per frame; {num_envs} envs"}
 
 
+CLOSED_LOOP = (("d3qn_simdepth", "sim depth -> CtrlNet"), ("d3qn_monodepth", "RGB -> GeoNet -> CtrlNet"),
+               ("d3qn_rgb", "RGB -> CtrlNet"), ("transmission_escape", "RGB -> transmission CNN -> escape -> P"),
+               ("obstacle_straight", "straight ahead (render + control only)"))
+
+
+def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[dict]:
+    """Closed-loop control rate of one vehicle (batch 1) per pipeline on the whole machine: camera
+    render, perception (the latest trained checkpoint, or seed-0 weights of the same architecture
+    when none is trained: the rate does not depend on the weights), the policy's decision and the
+    step. The GeoNet pipeline also with bfloat16 autocast + channels-last perception."""
+
+    import torch
+    from hydra import compose, initialize_config_dir
+
+    import uwrl.config  # noqa: F401  (registers the schemas)
+    from uwrl.build import make_algo, make_core, make_env, make_observer
+    from uwrl.cli.common import CONF_DIR
+    from uwrl.perception.checkpoint import latest_checkpoint, save_checkpoint
+    from uwrl.perception.models import MODELS
+
+    torch.set_num_threads(_threads())
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for exp, pipeline in CLOSED_LOOP:
+            with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+                cfg = compose("config", overrides=[f"exp={exp}"])
+            name = cfg.perception.name
+            variants = [("fp32", [])] + ([("bf16 + channels-last", ["perception.observe.bf16=true",
+                                                                     "perception.observe.channels_last=true"])]
+                                         if name == "geonet" and fast_variants else [])
+            ck, trained = None, True
+            if name != "none":
+                ck = latest_checkpoint(name)
+                if ck is None:
+                    cls, trained = MODELS[name], False
+                    fields = set(cls.settings_cls.__dataclass_fields__)
+                    st = cls.settings_cls(**({"height": 128, "width": 416} if "height" in fields else {}))
+                    ck = save_checkpoint(f"{tmp}/{name}.pt", cls(st), **({"scale_factor": 1.0} if cls.monocular else {}))
+            for label, extra in variants:
+                with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+                    cfg = compose("config", overrides=[f"exp={exp}", *extra]
+                                  + ([f"perception.checkpoint={ck}"] if ck else []))
+                torch.manual_seed(0)
+                algo = make_algo(cfg, make_env(cfg, 1, seed=0))
+                core = make_core(cfg, 1, seed=0)
+                observer = make_observer(cfg, core)
+                perceive = observer if observer else (lambda o: o)
+                obs = perceive(core.reset())
+                discrete = hasattr(core.action_space, "n")
+
+                def step():
+                    nonlocal obs
+                    a = algo.act_greedy({k: torch.as_tensor(v) for k, v in obs.items()})[0].numpy()
+                    o, _, term, trunc, _ = core.step(a.astype(np.int64) if discrete else a)
+                    obs = perceive(core.reset() if (term | trunc).any() else o)
+
+                hz = _rate(step, 1, min_s)
+                core.close()
+                rows.append({"bench": f"closed loop {exp} ({label})", "steps_per_s": hz, "pipeline": pipeline,
+                             "perception_checkpoint": str(ck) if trained else "untrained weights (speed only)",
+                             "settings": f"1 vehicle, {core.describe()['camera']}, control {cfg.sim.control_hz} Hz "
+                                         f"in sim time; threads {_threads()}"})
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="make bench", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("outputs/bench/bench.json"))
@@ -319,9 +384,15 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-obstacle", action="store_true", help="no underwater obstacle env rows")
     ap.add_argument("--obstacle-only", action="store_true", help="the underwater obstacle env rows only")
     ap.add_argument("--skip-perception", action="store_true", help="no perception inference rows")
+    ap.add_argument("--skip-closed-loop", action="store_true", help="no closed-loop control-rate rows")
+    ap.add_argument("--closed-loop-only", action="store_true", help="the closed-loop control-rate rows only")
     a = ap.parse_args(argv)
+    if a.closed_loop_only:
+        a.skip_obstacle = a.skip_perception = a.skip_train = a.obstacle_only = True
     load_before = [round(x, 2) for x in os.getloadavg()]
     rows = [] if a.obstacle_only else bench_env() + bench_waypoint()
+    if not a.skip_closed_loop and (a.closed_loop_only or not a.obstacle_only):
+        rows += bench_closed_loop()
     if not a.skip_obstacle:
         rows += bench_obstacle()
     if not a.skip_perception and not a.obstacle_only:
