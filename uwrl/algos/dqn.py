@@ -3,6 +3,8 @@ hard or soft target updates, a uniform replay buffer (TorchRL's, or ``algo.repla
 uwrl.algos.replay, each frame once, depth in 16 bits). The off-policy trainer drives it."""
 from __future__ import annotations
 
+import sys
+
 import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -48,6 +50,8 @@ class DQN:
         if cfg.get("replay", "tensordict") == "compact":
             self.buffer = CompactReplay(obs_key, obs_shape, ospec.dtype, high, cfg.buffer_size, cfg.batch_size,
                                         n_envs=int(env.batch_size[0]) if env.batch_size else 1, seed=int(torch.randint(0, 2**31 - 1, ()).item()))
+            print(f"uwrl: compact replay of {cfg.buffer_size} {obs_key} frames {obs_shape} as {self.buffer.store.__name__}: "
+                  f"{self.buffer.nbytes / 1e9:.2f} GB when full", file=sys.stderr)
         else:
             self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size),
                                                  sampler=RandomSampler(), batch_size=cfg.batch_size)
