@@ -276,3 +276,18 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
     with pytest.raises(ValueError, match="max_steps"):
         build_table(tmp_path)
+
+
+def test_policy_trained_on_sim_depth_evaluates_on_geonet_depth(train_tiny, tmp_path):
+    from uwrl.cli.evaluate import evaluate_run
+
+    _, run_dir = train_tiny("d3qn_simdepth", extra=["trainer.total_frames=96", "algo.learning_starts=32"])
+    ck = tiny_perception_checkpoint("geonet", tmp_path)
+    m = evaluate_run(run_dir, episodes=2, perception="geonet", checkpoint=ck)
+    saved = json.loads((run_dir / "eval_geonet" / "metrics.json").read_text())
+    assert saved["eval/perception"].startswith("geonet") and ck in saved["eval/perception"]
+    assert "eval/distance_made_good" in m and (run_dir / "eval_geonet" / "run.mcap").is_file()
+    from uwrl.recording import RunReader
+
+    topics = RunReader(run_dir / "eval_geonet" / "run.mcap").topics()
+    assert "/auv/depth" in topics and "/auv/depth_gt" in topics      # the prediction beside the ground truth
