@@ -426,3 +426,15 @@ def test_foreign_corrupt_and_mismatched_checkpoints_are_one_line(tmp_path):
     bad["state_dict"] = {"features.0.weight": torch.zeros(1)}
     with pytest.raises(CheckpointError, match="does not match"):
         model_from_checkpoint(bad)
+
+
+def test_geonet_depth_normalisation_keeps_the_shape_and_drops_the_scale():
+    torch.manual_seed(0)
+    m = GeoNet(GeoNetSettings(height=64, width=128, normalize_depth=True))
+    disp = torch.rand(2, 1, 8, 16)
+    d = m.warp_depth(disp)
+    assert torch.allclose(d.mean((1, 2, 3)), torch.ones(2))
+    raw = m.to_depth(disp)
+    assert torch.allclose(d * raw.mean((1, 2, 3), keepdim=True), raw, rtol=1e-5)
+    plain = GeoNet(GeoNetSettings(height=64, width=128))
+    assert torch.equal(plain.warp_depth(disp), plain.to_depth(disp))

@@ -28,6 +28,12 @@ perception:
   # validation ARD froze at 0.389. In a 50-step diagnostic border padding drove the disparity up
   # (0.43 -> 0.63, its spread falling), zeros held it (0.39).
   padding: zeros
+  # Depth normalisation in the warp (Wang et al., "Learning Depth from Monocular Videos using Direct
+  # Methods", CVPR 2018). The run with zero padding collapsed too (val ARD frozen at 0.389 from step
+  # 200; the scale-1 and -2 disparities exactly uniform): the depths all sank to min_depth while the
+  # pose's translation shrank with them, the scale drift Wang et al. describe, and the saturated
+  # sigmoid then passes no gradient. With the depth divided by its mean the loss sees its shape only.
+  normalize_depth: true
 trainer:
   total_steps: 800
   epochs: 0

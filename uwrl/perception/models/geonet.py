@@ -98,6 +98,15 @@ class GeoNet(PerceptionNet):
     def forward(self, rgb01: Tensor) -> Tensor:
         return self.predict(rgb01)
 
+    def warp_depth(self, disp: Tensor) -> Tensor:
+        """The depth the view synthesis uses: ``to_depth(disp)``, divided by its per-image mean when
+        ``normalize_depth`` (then only the depth's shape enters the loss, the pose carries the scale,
+        and the degenerate descent of all depths to ``min_depth`` has no gradient)."""
+        depth = self.to_depth(disp)
+        if self.settings.normalize_depth:
+            depth = depth / depth.mean((1, 2, 3), keepdim=True)
+        return depth
+
     def poses(self, target: Tensor, sources: Sequence[Tensor]) -> list[Tensor]:
         """(B, 4, 4) transforms target → each source."""
         nt = self.normalise(target)
@@ -124,7 +133,7 @@ class GeoNet(PerceptionNet):
                 d, Kj = disp, scale_intrinsics(K, (h, w), size)
                 tgt = F.interpolate(target, size=size, mode="area")
                 srcs = [F.interpolate(x, size=size, mode="area") for x in sources]
-            photo = self.photometric(tgt, srcs, self.to_depth(d), Ts, Kj)
+            photo = self.photometric(tgt, srcs, self.warp_depth(d), Ts, Kj)
             norm_disp = disp / (disp.mean((2, 3), keepdim=True) + 1e-7)
             smooth = edge_aware_smoothness(norm_disp, target)
             total = total + photo + s.smooth_weight / 2 ** j * smooth

@@ -51,6 +51,8 @@ class GeoNetSettings(_ImageSettings):
     padding: str = "border"             # grid_sample padding of the warp: border | zeros
     upsample_to_full: bool = True       # photometric loss at full resolution (Monodepth2), else per scale
     mask_out_of_view: bool = False      # drop pixels no source sees (off: can be gamed by leaving the view)
+    normalize_depth: bool = False       # warp with depth / its per-image mean (Wang et al. CVPR 2018): the
+                                        # loss cannot shrink the depth's scale (the inference output is unchanged)
 
     def __post_init__(self) -> None:
         self._check_image()
