@@ -34,6 +34,11 @@ perception:
   # pose's translation shrank with them, the scale drift Wang et al. describe, and the saturated
   # sigmoid then passes no gradient. With the depth divided by its mean the loss sees its shape only.
   normalize_depth: true
+  # ... and it collapsed again (scale-1/2 smoothness exactly 0 by step 160): what flattens the depth
+  # is the smoothness weight. The photometric error of these hazy frames is ~0.001 (KITTI's ~0.1),
+  # so the seed's 0.1/2^j smoothness outweighs it and a saturated, perfectly flat disparity is the
+  # optimum. Monodepth2's weight, 1e-3, restores the ratio of the two terms.
+  smooth_weight: 0.001
 trainer:
   total_steps: 800
   epochs: 0
