@@ -39,6 +39,12 @@ perception:
   # so the seed's 0.1/2^j smoothness outweighs it and a saturated, perfectly flat disparity is the
   # optimum. Monodepth2's weight, 1e-3, restores the ratio of the two terms.
   smooth_weight: 0.001
+  # It did not help either: by step 90 the scale-2 disparity was flat again and the photometric
+  # error was the same at all three scales to 6 digits (0.001985): the warp no longer depends on the
+  # depth at all, i.e. PoseNet predicts (almost) no translation and the rotation alone explains
+  # these yaw-dominated, low-texture sequences. Depth from this dataset's video is not observable
+  # this way; the stereo-trained MonoDepth baseline does not depend on the vehicle's motion.
+  # Open for the next session: triplets with a larger frame gap, a dataset with more translation.
 trainer:
   total_steps: 800
   epochs: 0
