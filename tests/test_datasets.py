@@ -177,6 +177,10 @@ def test_reader_modes_and_shapes(tiny_root):
     assert torch.equal(prev[j]["rgb"], t["rgb_prev"]) and torch.equal(prev[j]["pose"], t["pose_prev"])
     assert prev[j]["time"] == pytest.approx(t["time"] - 1 / 5.0)
     assert not torch.equal(t["pose_prev"], t["pose_next"])      # the vehicle moved
+    with pytest.raises(DatasetError, match="no triplet samples"):   # 4-frame sequences: no frame has t-2 and t+2
+        McapDataset(d, split="train", mode="triplet", gap=2)
+    with pytest.raises(DatasetError, match="gap must be an integer >= 1"):
+        McapDataset(d, split="train", mode="triplet", gap=0)
 
     st = McapDataset(d, split="test", mode="stereo")
     s = st[0]

@@ -333,6 +333,7 @@ class PerceptionTrainerConfig:
     bf16: bool = False                    # bfloat16 autocast for the networks (geometry and losses stay float32)
     max_grad_norm: float = 0.0            # > 0 clips the gradient norm
     patches_per_frame: int = 16           # transmission_cnn: synthetic 16x16 patches per frame of a batch
+    triplet_gap: int = 1                  # geonet: frames between the target and each source (t-k, t, t+k)
     transmission_targets: str = "both"    # transmission_cnn: patches (the seed's) | frames (per-pixel gt) | both
     examples: int = 8                     # test frames recorded to run.mcap (RGB, gt and predicted maps)
     split: str = "test"                   # where the final metrics come from (val for tuning)

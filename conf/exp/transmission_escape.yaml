@@ -2,7 +2,7 @@
 # Seed 001 in closed loop, no learning: transmission CNN (frozen; the newest finished
 # `make train EXP=transmission_cnn`) -> direction of escape -> P controllers on the continuous
 # (surge, yaw rate, heave rate) mode. Gains tuned on validation scenes only:
-#   make sweep EXP=transmission_escape ARGS="trainer.split=val trainer.final_eval_episodes=16 algo.kp_yaw=1,2,4"
+#   make sweep EXP=transmission_escape ARGS="trainer.split=val trainer.final_eval_episodes=12 algo.kp_yaw=1,2,4"
 # and the winner written here; then `make train EXP=transmission_escape` scores the 50 test episodes.
 defaults:
   - /shared/obstacle_closed_loop
@@ -18,5 +18,7 @@ perception:
   observe:
     in_key: rgb
     out_key: transmission
+    bf16: true              # bfloat16 + channels-last: 119 against 21 frames/s fp32 (make bench, 416x128)
+    channels_last: true
 trainer:
   final_eval_episodes: 50

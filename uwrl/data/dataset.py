@@ -9,8 +9,8 @@ few, so neighbouring frames of a triplet cost one read) and decodes the frame's 
 
 Modes
     * ``frame``: every frame;
-    * ``triplet``: frames with both neighbours t-1 and t+1 in their sequence (adds ``rgb_prev``,
-      ``rgb_next``, ``pose_prev``, ``pose_next``);
+    * ``triplet``: frames with both neighbours t-gap and t+gap in their sequence (``gap`` frames,
+      default 1; adds ``rgb_prev``, ``rgb_next``, ``pose_prev``, ``pose_next``);
     * ``stereo``: every frame with its right image (adds ``rgb_right``).
 
 Sample (a dict; tensors are float32 unless noted)
@@ -92,7 +92,7 @@ class McapDataset(Dataset):
 
     def __init__(self, source: str | Path | Iterable[str | Path], split: str | None = None, mode: str = "frame",
                  waters: Iterable[str] | None = None, image: str = "underwater", no_hit: float = float("inf"),
-                 chunk_cache: int = 8):
+                 chunk_cache: int = 8, gap: int = 1):
         if mode not in MODES:
             raise DatasetError(f"McapDataset: mode must be one of {', '.join(MODES)} (got {mode!r}) (fix: mode=frame)")
         if split is not None and split not in SPLIT_NAMES:
@@ -141,9 +141,12 @@ class McapDataset(Dataset):
                 self._all[(fid, fr["sequence"], fr["frame"])] = fr
                 if (split is None or fr["split"] == split) and (want is None or fr["water"] in want):
                     items.append((fid, fr))
+        if int(gap) != gap or gap < 1:
+            raise DatasetError(f"McapDataset: gap must be an integer >= 1 frames (got {gap!r}) (fix: gap=1)")
+        self.gap = int(gap)
         if mode == "triplet":
-            items = [(fid, fr) for fid, fr in items if (fid, fr["sequence"], fr["frame"] - 1) in self._all
-                     and (fid, fr["sequence"], fr["frame"] + 1) in self._all]
+            items = [(fid, fr) for fid, fr in items if (fid, fr["sequence"], fr["frame"] - self.gap) in self._all
+                     and (fid, fr["sequence"], fr["frame"] + self.gap) in self._all]
         if not items:
             raise DatasetError(f"{self.root}: no {mode} samples" + (f" in split {split}" if split else "")
                                + (f" with water {sorted(want)}" if want else "")
@@ -272,7 +275,7 @@ class McapDataset(Dataset):
         if self.mode == "stereo":
             out["rgb_right"] = _rgb(self._image(m[F.IMAGE_RIGHT]))
         elif self.mode == "triplet":
-            for key, step in (("prev", -1), ("next", 1)):
+            for key, step in (("prev", -self.gap), ("next", self.gap)):
                 nb = self._all[(fid, fr["sequence"], fr["frame"] + step)]
                 mn = self._messages(fid, nb)
                 out[f"rgb_{key}"] = self._rgb_of(mn)

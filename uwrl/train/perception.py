@@ -216,7 +216,7 @@ def train_perception(cfg, run: Run, resume_state: dict | None = None) -> dict:
         root = ensure_dataset(cfg, progress=progress)
         D = cfg.dataset
         min_depth, max_depth = float(D.min_depth), float(D.max_depth)
-        train_ds = McapDataset(root, "train", MODES[name])
+        train_ds = McapDataset(root, "train", MODES[name], gap=T.triplet_gap)
         hw = (train_ds.height, train_ds.width)
         cls = MODELS[name]
         if name in ("geonet", "monodepth") and min(hw) <= 32:
