@@ -438,3 +438,12 @@ def test_geonet_depth_normalisation_keeps_the_shape_and_drops_the_scale():
     assert torch.allclose(d * raw.mean((1, 2, 3), keepdim=True), raw, rtol=1e-5)
     plain = GeoNet(GeoNetSettings(height=64, width=128))
     assert torch.equal(plain.warp_depth(disp), plain.to_depth(disp))
+
+
+def test_escape_window_means_equal_average_pooling():
+    from uwrl.perception.escape import window_means
+
+    t = torch.rand(23, 41, generator=torch.Generator().manual_seed(0))
+    for h, w in ((1, 1), (5, 9), (23, 41), (7, 1)):
+        want = torch.nn.functional.avg_pool2d(t[None, None].double(), (h, w), stride=1)[0, 0]
+        assert torch.allclose(window_means(t, h, w), want, atol=1e-12)

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-__all__ = ["Escape", "direction_of_escape", "EscapeFilter", "window_pixels", "relative_depth"]
+__all__ = ["Escape", "direction_of_escape", "EscapeFilter", "window_pixels", "window_means", "relative_depth"]
 
 
 @dataclass
@@ -52,6 +52,14 @@ def _as_map(tmap) -> torch.Tensor:
     return t
 
 
+def window_means(t: torch.Tensor, h: int, w: int) -> torch.Tensor:
+    """Mean of every h x w window of ``t`` (H, W), indexed by its top-left pixel, from a summed-area
+    table in float64: O(H W) whatever the window (avg_pool2d is O(H W h w): ~1 s for a 56x100
+    silhouette on a 113x401 map)."""
+    S = F.pad(t.double().cumsum(0).cumsum(1), (1, 0, 1, 0))
+    return (S[h:, w:] - S[:-h, w:] - S[h:, :-w] + S[:-h, :-w]) / (h * w)
+
+
 def direction_of_escape(tmap, window: tuple[int, int], max_mean_transmission: float = 0.5,
                         valid_mask=None) -> Escape:
     """``tmap`` (H, W) transmission in [0, 1]; ``window`` (h, w) px. ``valid_mask`` (H, W),
@@ -61,7 +69,7 @@ def direction_of_escape(tmap, window: tuple[int, int], max_mean_transmission: fl
         t = torch.where(torch.as_tensor(np.asarray(valid_mask), dtype=torch.bool), t, torch.ones_like(t))
     H, W = t.shape
     h, w = min(int(window[0]), H), min(int(window[1]), W)
-    means = F.avg_pool2d(t[None, None].double(), (h, w), stride=1)[0, 0]   # (H-h+1, W-w+1), top-left indexed
+    means = window_means(t, h, w)                                         # (H-h+1, W-w+1), top-left indexed
     best = float(means.min())
     if not math.isfinite(best) or best > max_mean_transmission:
         return Escape(False, None, None, best, None, True)
