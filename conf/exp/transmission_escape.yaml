@@ -20,5 +20,9 @@ perception:
     out_key: transmission
     bf16: true              # bfloat16 + channels-last: 119 against 21 frames/s fp32 (make bench, 416x128)
     channels_last: true
+algo:
+  # chosen on 12 validation episodes (make sweep ... algo.kp_yaw=1,2,4): distance made good 9.42 /
+  # 8.31 / 9.93 m, collision rate 0.67 / 0.83 / 0.75; the other gains at their defaults
+  kp_yaw: 4.0
 trainer:
   final_eval_episodes: 50
