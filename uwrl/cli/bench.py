@@ -370,6 +370,8 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
 
                 hz = _rate(step, 1, min_s)
                 core.close()
+                if name != "none" and cfg.perception.observe.bf16 and not extra:
+                    label = "bf16 + channels-last" if cfg.perception.observe.channels_last else "bf16"
                 rows.append({"bench": f"closed loop {exp} ({label})", "steps_per_s": hz, "pipeline": pipeline,
                              "perception_checkpoint": str(ck) if trained else "untrained weights (speed only)",
                              "settings": f"1 vehicle, {core.describe()['camera']}, control {cfg.sim.control_hz} Hz "
