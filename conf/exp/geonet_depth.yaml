@@ -40,11 +40,12 @@ perception:
   # optimum. Monodepth2's weight, 1e-3, restores the ratio of the two terms.
   smooth_weight: 0.001
   # It did not help either: by step 90 the scale-2 disparity was flat again and the photometric
-  # error was the same at all three scales to 6 digits (0.001985): the warp no longer depends on the
-  # depth at all, i.e. PoseNet predicts (almost) no translation and the rotation alone explains
-  # these yaw-dominated, low-texture sequences. Depth from this dataset's video is not observable
-  # this way; the stereo-trained MonoDepth baseline does not depend on the vehicle's motion.
-  # Open for the next session: triplets with a larger frame gap, a dataset with more translation.
+  # error was the same at all three scales to 6 digits (0.001985): every scale's depth is flat, so
+  # the warp is a plane's and the loss no longer distinguishes depths. Neither did a 3-frame gap
+  # (trainer.triplet_gap=3, 100-step diagnostic: the same signature by step 80). These hazy,
+  # yaw-heavy sequences give too little depth signal; the stereo-trained MonoDepth baseline does
+  # learn (slowly) on the same frames.
+  # Open: a dataset with more translation and texture, auto-masking, BatchNorm in train mode at batch 4.
 trainer:
   total_steps: 800
   epochs: 0
