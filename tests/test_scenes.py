@@ -86,3 +86,44 @@ def test_collisions_report_the_obstacle_touched():
         for gap, expect in ((0.05, []), (-0.005, [k])):
             sim.set_state([o.position[0] - o.size[0] / 2 - half_len - gap, o.position[1], cfg.band_center, 0, 0, 0])
             assert sim.collisions() == expect
+
+
+def test_noise_texture_is_seamless_deterministic_and_of_the_stated_mean():
+    import numpy as np
+
+    from uwrl.sim.textures import MEAN, noise_texture
+
+    t = noise_texture(3, 128).astype(np.float64)
+    assert np.array_equal(t, noise_texture(3, 128)) and not np.array_equal(t, noise_texture(4, 128))
+    assert abs(t.mean() / 255 - MEAN) < 0.03 and t.std() / 255 > 0.1
+    inner = np.abs(np.diff(t, axis=1)).mean()          # neighbouring columns inside the tile
+    seam = np.abs(t[:, 0] - t[:, -1]).mean()             # last column against the next tile's first
+    assert seam < 2.0 * inner
+
+
+def test_textures_change_appearance_only():
+    """Same scene with and without textures: identical geometry (depth within what the floor mesh's 1 mm lift makes,
+    the same hit mask), the same mean colour within a few grey levels, and much more fine detail."""
+    import numpy as np
+
+    from uwrl.sim.underwater import UnderwaterConfig, UnderwaterSim
+
+    cam = {"width": 160, "height": 64, "hfov_deg": 80.0, "far": 30.0}
+    out = {}
+    for tex in (False, True):
+        cfg = SceneConfig(n_pillars=6, n_rocks=2, n_boxes=2, n_walls=1, texture=tex)
+        with UnderwaterSim(UnderwaterConfig(scene=cfg, camera=cam, seed=split_seed("test", 1))) as sim:
+            sim.set_state([-5.0, 0.0, 3.5, 0.0, 0.2, 0.0])       # pitched down a little: floor in view
+            out[tex] = sim.render()
+    a, b = out[False], out[True]
+    assert np.array_equal(a["hit"], b["hit"]) and a["hit"].mean() > 0.3
+    # the floor mesh lies 1 mm above the box: along a grazing ray that is ~1 mm x range / height
+    assert np.allclose(a["depth"][a["hit"]], b["depth"][b["hit"]], rtol=1e-3, atol=2e-3)
+    hit = a["hit"]
+    ca, cb = a["rgb"][hit].astype(float), b["rgb"][hit].astype(float)
+    assert abs(ca.mean() - cb.mean()) < 12.0
+
+    def detail(img):
+        g = img.astype(float).mean(-1)
+        return np.abs(np.diff(g, axis=1))[hit[:, 1:] & hit[:, :-1]].mean()
+    assert detail(b["rgb"]) > 3.0 * detail(a["rgb"])

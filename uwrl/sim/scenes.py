@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -52,6 +52,10 @@ class SceneConfig:
     top_margin: float = 0.5              # obstacles rise this far above z_min (clipped at the surface)
     floor_margin: float = 0.5            # seafloor this far below z_max
     seafloor: bool = True
+    texture: bool = False                # procedural noise textures on every surface (uwrl.sim.textures):
+                                         # self-supervised depth needs something to match between frames
+    texture_tile: float = 2.0            # m, side of one seafloor texture tile
+    texture_margin: float = 10.0         # m, the textured seafloor reaches this far past the field
     n_pillars: int = 10
     n_rocks: int = 5
     n_boxes: int = 5
@@ -85,6 +89,7 @@ class SceneConfig:
         for k in ("pillar_radius", "rock_radius", "box_size", "wall_length"):
             lo, hi = getattr(self, k)
             need(0 < lo <= hi, f"{k} must be (low, high) with 0 < low <= high (got {(lo, hi)})")
+        need(self.texture_tile > 0 and self.texture_margin >= 0, "texture_tile must be > 0 and texture_margin >= 0 m")
         need(self.wall_thickness > 0 and self.min_gap >= 0 and self.start_clear_radius >= 0,
              "wall_thickness must be > 0, min_gap and start_clear_radius >= 0")
         need(abs(self.start[0]) <= self.length / 2 and abs(self.start[1]) <= self.width / 2,
@@ -298,10 +303,13 @@ def build_in_pybullet(scene: Scene, client: int) -> dict[int, int]:
     """Create static bodies for the obstacles in PyBullet ``client``; returns {body_id: obstacle index}.
 
     One body per obstacle, except rocks with more than 16 spheres (several bodies, same index).
+    With ``scene.config.texture`` every surface carries its kind's noise texture, tinted by the
+    obstacle's colour, and the seafloor gets a tiled visual mesh over the field (the collision box stays).
     """
     import pybullet as p
 
     out: dict[int, int] = {}
+    textures = _load_textures(scene, client) if scene.config.texture else {}
     for idx, o in enumerate(scene.obstacles):
         half = [0.5 * s for s in o.size]
         quat = quat_ned_to_pybullet(euler_to_quat(np.array([0.0, 0.0, o.yaw]))).tolist()
@@ -326,4 +334,43 @@ def build_in_pybullet(scene: Scene, client: int) -> dict[int, int]:
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=o.color, physicsClientId=client)
         out[int(p.createMultiBody(0.0, col, vis, base, quat, physicsClientId=client))] = idx
+    for body, idx in list(out.items()) if textures else ():
+        o = scene.obstacles[idx]
+        p.changeVisualShape(body, -1, textureUniqueId=textures[o.kind], rgbaColor=_tint(o.color), physicsClientId=client)
+        if o.kind == "seafloor":
+            out[_textured_floor(scene, o, textures["seafloor"], client)] = idx
     return out
+
+
+def _load_textures(scene: Scene, client: int) -> dict[str, int]:
+    import pybullet as p
+
+    from .textures import texture_path
+
+    kinds = {o.kind for o in scene.obstacles}
+    return {k: int(p.loadTexture(str(texture_path(k)), physicsClientId=client)) for k in kinds}
+
+
+def _tint(color: Sequence[float]) -> list[float]:
+    """The colour that, multiplied by a texture of mean ``textures.MEAN``, averages to ``color``."""
+    from .textures import MEAN
+
+    return [min(1.0, c / MEAN) for c in color[:3]] + [float(color[3])]
+
+
+def _textured_floor(scene: Scene, floor: Obstacle, texture: int, client: int) -> int:
+    """A visual-only tiled mesh 1 mm above the seafloor box's top, over the field plus
+    ``texture_margin`` (one texture over the 150 m box would be a blur); returns its body id."""
+    import pybullet as p
+
+    from .textures import tiled_floor_mesh
+
+    cfg = scene.config
+    half = (0.5 * cfg.length + cfg.texture_margin, 0.5 * cfg.width + cfg.texture_margin)
+    verts, idx, uvs, normals = tiled_floor_mesh(half, cfg.texture_tile)
+    vis = p.createVisualShape(p.GEOM_MESH, vertices=verts, indices=idx, uvs=uvs, normals=normals,
+                              rgbaColor=_tint(floor.color), physicsClientId=client)
+    top = floor.position[2] - 0.5 * floor.size[2] - 1e-3
+    body = p.createMultiBody(0.0, -1, vis, ned_to_pybullet(np.array([0.0, 0.0, top])).tolist(), physicsClientId=client)
+    p.changeVisualShape(body, -1, textureUniqueId=texture, physicsClientId=client)
+    return int(body)
