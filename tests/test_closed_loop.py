@@ -291,3 +291,11 @@ def test_policy_trained_on_sim_depth_evaluates_on_geonet_depth(train_tiny, tmp_p
 
     topics = RunReader(run_dir / "eval_geonet" / "run.mcap").topics()
     assert "/auv/depth" in topics and "/auv/depth_gt" in topics      # the prediction beside the ground truth
+    # --set: the same evaluation in changed conditions, into its own folder, the change recorded
+    m2 = evaluate_run(run_dir, episodes=2, perception="geonet", checkpoint=ck, changes=["sim.scene.texture=true"])
+    saved2 = json.loads((run_dir / "eval_geonet_sim.scene.texture-true" / "metrics.json").read_text())
+    assert saved2["eval/changes"] == "sim.scene.texture=true" and saved2["task"]["scene"]["texture"] is True
+    assert {**saved2["task"]["scene"], "texture": False} == saved["task"]["scene"]
+    assert m2["eval/distance_made_good"] == pytest.approx(m["eval/distance_made_good"], abs=3.0)
+    with pytest.raises(ValueError, match="txture"):
+        evaluate_run(run_dir, episodes=1, changes=["sim.scene.txture=true"])

@@ -80,10 +80,10 @@ def test_geonet_output_shapes(hw):
     with torch.no_grad():
         disps = geo.disparities(torch.rand(1, 3, h, w))
         depth = geo.to_depth(disps[0])
-        pose = geo.pose_net(torch.rand(2, 6, h, w))
+        pose = geo.pose_net(torch.rand(2, 9, h, w))           # target + its two sources in one pass
     assert [tuple(d.shape) for d in disps] == [(1, 1, h, w), (1, 1, h // 2, w // 2), (1, 1, h // 4, w // 4)]
     assert depth.shape == (1, 1, h, w) and depth.min() >= 0.1 - 1e-5 and depth.max() <= 30 + 1e-3
-    assert pose.shape == (2, 1, 6) and pose.abs().max() < 0.1          # scaled by 0.01
+    assert pose.shape == (2, 2, 6) and pose.abs().max() < 0.1          # scaled by 0.01
 
 
 @pytest.mark.parametrize("hw", SIZES)
@@ -187,7 +187,10 @@ def test_geonet_loss_over_three_scales_and_one_source():
     loss.backward()
     assert model.pose_net.pose.weight.grad.abs().sum() > 0
     model.settings.upsample_to_full = False
-    loss1, _ = model.compute_loss(target, [srcs[:, 0]], K)   # one source: no minimum
+    with pytest.raises(ValueError, match="num_sources=1"):
+        model.compute_loss(target, [srcs[:, 0]], K)           # the PoseNet is built for the triplet
+    one = GeoNet(GeoNetSettings(height=64, width=64, num_sources=1, upsample_to_full=False))
+    loss1, _ = one.compute_loss(target, [srcs[:, 0]], K)     # one source: no minimum
     assert torch.isfinite(loss1)
 
 

@@ -10,7 +10,7 @@ defaults:
   - override /perception: monodepth
   - override /algo: perception
   - override /trainer: perception
-  - override /dataset: underwater_small
+  - override /dataset: underwater_textured
 
 exp_name: monodepth_depth
 threads: 1
@@ -19,6 +19,12 @@ perception:
   width: 416
   lr: 1.0e-4
   batch_size: 4
+  # The disparity range matched to this rig. Godard's 0.3 x width lets KITTI's rig (f*B ~ 0.54 m x 721 px
+  # at 1242 px) see down to ~1 m; this camera's f*B is 0.12 m x 248 px = 29.7 px m, so 0.3 x 416 px allows
+  # 0.24 m and an untrained sigmoid (0.5) means 0.48 m: every real depth (2-20 m) sits in the sigmoid's
+  # saturated tail (logit -3 to -5) and the run with 0.3 stayed at validation ARD 0.92 from step 200 to 800
+  # (underwater_textured). 0.07 x 416 px = 29 px allows 1.0 m, as on KITTI, and starts at 2 m.
+  max_disp: 0.07
 trainer:
   total_steps: 800
   epochs: 0

@@ -11,7 +11,7 @@ defaults:
   - override /perception: supervised_depth
   - override /algo: perception
   - override /trainer: perception
-  - override /dataset: underwater_small
+  - override /dataset: underwater_textured
 
 exp_name: supervised_depth
 threads: 1

@@ -5,7 +5,9 @@ run's last checkpoint on the test seeds and the experiment's scenarios, into
 ``ARGS="--perception geonet"`` evaluates the same policy with that perception model in its
 observation path instead of the run's own (e.g. a CtrlNet trained on the simulator's depth, run
 on GeoNet's), into ``<run dir>/eval_<name>/``; ``--checkpoint`` picks the model (default
-``latest``: the newest finished training run of it)."""
+``latest``: the newest finished training run of it). ``--set KEY=VALUE`` (repeatable) changes the
+run's config for this evaluation only, e.g. ``--set sim.scene.texture=true`` (textured scenes, the
+geometry unchanged) or ``--set sim.water=turbid_harbour``; the folder's name then records the change."""
 from __future__ import annotations
 
 import argparse
@@ -38,8 +40,28 @@ def with_perception(cfg, name: str, checkpoint: str, out_key: str | None):
     return cfg
 
 
+def with_changes(cfg, changes: list[str]):
+    """``cfg`` with each ``key=value`` (YAML value) set; the config's own schemas check them when built."""
+    import yaml
+    from omegaconf import OmegaConf
+
+    cfg = cfg.copy()
+    for c in changes:
+        key, sep, value = c.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set {c!r}: expected KEY=VALUE (fix: --set sim.scene.texture=true)")
+        OmegaConf.update(cfg, key.strip(), yaml.safe_load(value) if value else None, force_add=True)
+    return cfg
+
+
+def eval_dir_name(perception: str | None, changes: list[str]) -> str:
+    name = f"eval_{perception}" if perception else "eval"
+    tag = "_".join(c.replace("=", "-").replace("/", "-") for c in changes)
+    return f"{name}_{tag}" if tag else name
+
+
 def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test", perception: str | None = None,
-                 checkpoint: str = "latest") -> dict:
+                 checkpoint: str = "latest", changes: list[str] | None = None) -> dict:
     import torch
     from omegaconf import OmegaConf
 
@@ -51,6 +73,9 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     if not cfg_path.is_file():
         raise FileNotFoundError(f"{cfg_path} missing (fix: RUN must be a run directory made by make train)")
     cfg = OmegaConf.load(cfg_path)
+    changes = list(changes or [])
+    if changes:
+        cfg = with_changes(cfg, changes)
     if perception:
         cfg = with_perception(cfg, perception, checkpoint, cfg.algo.get("obs_key"))
     state = Run.load(run_dir)
@@ -58,7 +83,7 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     n = episodes or cfg.trainer.final_eval_episodes
     algo = make_algo(cfg, make_env(cfg, 1, seed=cfg.seed))
     algo.load_state_dict(state["algo"])
-    out_dir = run_dir / (f"eval_{perception}" if perception else "eval")
+    out_dir = run_dir / eval_dir_name(perception, changes)
     out_dir.mkdir(exist_ok=True)
     rec = Run(out_dir, cfg)
     metrics = evaluate_final(cfg, rec, algo.act_greedy, int(state["frames"]), n, split)
@@ -67,6 +92,8 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     metrics.update({"eval/split": split, "eval/episodes": n, "checkpoint_frames": int(state["frames"])})
     if perception:
         metrics["eval/perception"] = f"{perception} ({cfg.perception.checkpoint})"
+    if changes:
+        metrics["eval/changes"] = " ".join(changes)
     (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))
     lines = ["| metric | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in metrics.items()]
     lines.append("\ntask: " + ", ".join(f"{k}={v}" for k, v in settings.items()))
@@ -83,12 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split", default="test", choices=["val", "test"])
     p.add_argument("--perception", default=None, help="run the policy on this perception model's maps instead")
     p.add_argument("--checkpoint", default="latest", help="its checkpoint (default: latest)")
+    p.add_argument("--set", dest="changes", action="append", default=[], metavar="KEY=VALUE",
+                   help="change the run's config for this evaluation (repeatable), e.g. sim.scene.texture=true")
     a = p.parse_args(argv)
     if not a.run_dir.is_dir():
         print(f"make eval: {a.run_dir} is not a directory (fix: RUN=outputs/<exp>/<timestamp>)", file=sys.stderr)
         return 2
     try:
-        evaluate_run(a.run_dir, a.episodes, a.split, a.perception, a.checkpoint)
+        evaluate_run(a.run_dir, a.episodes, a.split, a.perception, a.checkpoint, a.changes)
     except USER_ERRORS as e:
         fail("make eval", e)
     return 0

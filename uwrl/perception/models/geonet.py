@@ -3,8 +3,12 @@
 * ``DepthNet``: hourglass, ResNet18 encoder + the skip-connected decoder, sigmoid disparity at
   3 scales mapped to depth in ``[min_depth, max_depth]`` (Monodepth2's disp_to_depth).
 * ``PoseNet``: 7 stride-2 convolutions (16-32-64-128-256-256-256, kernels 7-5-3-3-3-3-3,
-  SfMLearner's pose net) + a 1×1 conv to 6 per source frame, averaged over space and
-  scaled by 0.01; input: the target and its source frames stacked on channels.
+  SfMLearner's pose net, He-initialised) + a 1×1 conv to 6 per source frame, averaged over
+  space and scaled by 0.01; input: the target and all its source frames stacked on channels,
+  one pass for the whole snippet (SfMLearner / GeoNet). A pairwise net (target, one source) fed
+  (t, t-1) and (t, t+1) sees two nearly equal inputs that need opposite motions: their gradients
+  cancel to first order, and on underwater_textured it output the same pose for both (to 1e-4)
+  after 200 steps even with the true depth; the snippet net tells them apart by output slot.
 * loss (DESIGN.md §4, seed 000 eqs. 1-3) on a triplet (t-1, t, t+1), per scale j:
   ``min over sources of [α1·L1 + α2·(1 - SSIM)/2]`` per pixel (Monodepth2's minimum
   reprojection; one source is no minimum) ``+ α3/2^j·edge-aware smoothness`` of the
@@ -66,6 +70,13 @@ class PoseNet(nn.Module):
             cin = w
         self.convs = nn.Sequential(*layers)
         self.pose = nn.Conv2d(cin, 6 * self.num_sources, 1)
+        # He initialisation (SfMLearner's TF net uses Xavier): with PyTorch's default each layer shrinks
+        # the activations ~2x, the 7th layer's features are ~0.005, the pose is its bias alone and the
+        # input-dependent part never grows (on underwater_textured it stayed a constant ~1e-4).
+        for m in self.convs:
+            if isinstance(m, nn.Conv2d):
+                nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+                nn.init.zeros_(m.bias)
 
     def forward(self, x: Tensor) -> Tensor:
         out = self.pose(self.convs(x)).mean((2, 3))
@@ -82,7 +93,7 @@ class GeoNet(PerceptionNet):
         s = self.settings
         self.scales = tuple(range(s.num_scales))
         self.depth_net = DepthNet(self.scales)
-        self.pose_net = PoseNet(num_frames=2, scale=s.pose_scale)
+        self.pose_net = PoseNet(num_frames=1 + s.num_sources, scale=s.pose_scale)
 
     # ---------------------------------------------------------------- inference
     def disparities(self, rgb01: Tensor) -> list[Tensor]:
@@ -108,10 +119,12 @@ class GeoNet(PerceptionNet):
         return depth
 
     def poses(self, target: Tensor, sources: Sequence[Tensor]) -> list[Tensor]:
-        """(B, 4, 4) transforms target → each source."""
-        nt = self.normalise(target)
-        return [pose_vec_to_mat(self.pose_net(torch.cat([nt, self.normalise(src)], 1))[:, 0], self.settings.rotation)
-                for src in sources]
+        """(B, 4, 4) transforms target → each source, from one pass over the whole snippet."""
+        if len(sources) != self.settings.num_sources:
+            raise ValueError(f"GeoNet: {len(sources)} source frames given, the PoseNet takes "
+                             f"{self.settings.num_sources} (fix: perception.num_sources={len(sources)})")
+        vecs = self.pose_net(torch.cat([self.normalise(x) for x in (target, *sources)], 1))
+        return [pose_vec_to_mat(vecs[:, k], self.settings.rotation) for k in range(len(sources))]
 
     # ---------------------------------------------------------------- training
     def compute_loss(self, target: Tensor, sources: Sequence[Tensor] | Tensor, K: Tensor, **_) -> tuple[Tensor, dict]:

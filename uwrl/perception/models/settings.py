@@ -45,6 +45,7 @@ class GeoNetSettings(_ImageSettings):
     num_scales: int = 3                 # output scales 0..num_scales-1 (1, 1/2, 1/4)
     rotation: str = "euler"             # euler (SfMLearner/GeoNet) | axisangle (Monodepth2)
     pose_scale: float = 0.01            # PoseNet output scaling (SfMLearner/GeoNet)
+    num_sources: int = 2                # source frames the PoseNet sees beside the target (a triplet: 2)
     l1_weight: float = 0.8              # alpha_1 (seed 000)
     ssim_weight: float = 0.1            # alpha_2, on the (1 - SSIM)/2 term
     smooth_weight: float = 0.1          # alpha_3, divided by 2^j at scale j
@@ -58,6 +59,7 @@ class GeoNetSettings(_ImageSettings):
         self._check_image()
         _check(0 < self.min_depth < self.max_depth, "perception: need 0 < min_depth < max_depth")
         _check(1 <= self.num_scales <= 4, f"perception.num_scales must be in 1..4 (got {self.num_scales})")
+        _check(self.num_sources >= 1, f"perception.num_sources must be >= 1 (got {self.num_sources})")
         _check(self.rotation in ("euler", "axisangle"),
                f"perception.rotation must be euler or axisangle (got {self.rotation})")
         _check(self.padding in ("border", "zeros"), f"perception.padding must be border or zeros (got {self.padding})")
