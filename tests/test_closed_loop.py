@@ -273,6 +273,14 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
     assert by["d3qn (a) simulator depth"]["vs_straight"] == pytest.approx(2.0)
     assert by["d3qn (a) evaluated on GeoNet depth"]["distance_made_good"] == 5.0
     assert "10.00 ± 0.50" in to_markdown(t)
+    # the textured-scene evaluation is preferred and counts as the same episodes (same geometry)
+    d = tmp_path / "d3qn_simdepth" / "2026-01-01_00-00-00" / "eval_geonet_sim.scene.texture-true"
+    d.mkdir()
+    d.joinpath("metrics.json").write_text(json.dumps({"eval/distance_made_good": 7.0, "eval/episodes": 50,
+                                                      "task": {**task, "scene": {**task["scene"], "texture": True}}}))
+    by = {r["label"]: r for r in build_table(tmp_path)["rows"]}
+    row = by["d3qn (a) evaluated on GeoNet depth"]
+    assert row["distance_made_good"] == 7.0 and row["textured"] and "textured scenes" in row["pipeline"]
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
     with pytest.raises(ValueError, match="max_steps"):
         build_table(tmp_path)

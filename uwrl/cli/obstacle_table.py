@@ -5,11 +5,14 @@
 Rows: the latest finished run (one with ``metrics.json``) of each obstacle experiment under
 ``--outputs`` — the d3qn variants (CtrlNet on simulator depth, on GeoNet depth, on raw RGB),
 the d3qn-on-simulator-depth policy evaluated on GeoNet depth (``make eval RUN=<its run>
-ARGS="--perception geonet"``, read from ``<run>/eval_geonet/``), transmission escape and the two
+ARGS="--perception geonet --set sim.scene.texture=true"``, read from
+``<run>/eval_geonet_sim.scene.texture-true/``, else ``<run>/eval_geonet/``), transmission escape and the two
 baselines (straight ahead, random). Columns: distance made good (mean ± std, m), collision rate,
 success rate (crossed the field), mean return, control rate (vehicle steps per wall-clock
 second of the whole loop in the batched evaluation: render + perception + policy), and the
-training budget. Rows scored on other test episodes (another task setting or count) are refused.
+training budget. Rows scored on other test episodes (another task setting or count) are refused;
+textured scenes (``sim.scene.texture``, what GeoNet is trained on) count as the same episodes, their
+geometry being identical, and are marked.
 
 Writes ``table.md``, ``table.json`` and ``reward_curves.png`` (training return of each d3qn run
 against frames and wall time) into ``--out``.
@@ -23,10 +26,11 @@ from pathlib import Path
 
 from uwrl.cli.common import USER_ERRORS, fail
 
-# (experiment, evaluation dir inside its run, row label, pipeline)
+# (experiment, evaluation dirs inside its run (the first present), row label, pipeline)
+_ON_GEONET = ("eval_geonet_sim.scene.texture-true", "eval_geonet")
 ROWS = (("d3qn_simdepth", "", "d3qn (a) simulator depth", "sim depth -> CtrlNet"),
         ("d3qn_monodepth", "", "d3qn (b) GeoNet depth (seed 000)", "RGB -> GeoNet -> CtrlNet"),
-        ("d3qn_simdepth", "eval_geonet", "d3qn (a) evaluated on GeoNet depth", "RGB -> GeoNet -> CtrlNet(a)"),
+        ("d3qn_simdepth", _ON_GEONET, "d3qn (a) evaluated on GeoNet depth", "RGB -> GeoNet -> CtrlNet(a)"),
         ("d3qn_rgb", "", "d3qn (c) raw RGB (ablation)", "RGB -> CtrlNet"),
         ("transmission_escape", "", "transmission escape (seed 001)", "RGB -> transmission CNN -> escape -> P"),
         ("obstacle_straight", "", "straight ahead", "constant 0.6 m/s"),
@@ -37,6 +41,7 @@ COLUMNS = (("distance_made_good", "made good (m)", "{:.2f}"), ("collision_rate",
            ("control_hz", "control (Hz)", "{:.0f}"))
 # task settings that must agree between rows (the same test episodes)
 SAME_TASK = ("control_hz", "physics_hz", "max_steps", "scene", "camera", "water", "success_distance_m")
+APPEARANCE = ("texture", "texture_tile", "texture_margin")   # scene keys that change no geometry
 
 
 def latest_run(outputs: Path, exp: str) -> Path | None:
@@ -44,17 +49,25 @@ def latest_run(outputs: Path, exp: str) -> Path | None:
     return done[-1] if done else None
 
 
-def _row(run: Path, sub: str, label: str, pipeline: str) -> dict | None:
-    path = run / sub / "metrics.json" if sub else run / "metrics.json"
-    if not path.is_file():
+def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> dict | None:
+    subs = (subs,) if isinstance(subs, str) else subs
+    sub = next((d for d in subs if (run / d / "metrics.json").is_file()), None)   # "": the run itself
+    if sub is None:
         return None
+    path = run / sub / "metrics.json"
     m = json.loads(path.read_text())
     base = json.loads((run / "metrics.json").read_text())
-    row = {"label": label, "pipeline": pipeline, "run": str(run / sub if sub else run),
+    task = {k: m.get("task", base.get("task", {})).get(k) for k in SAME_TASK}
+    scene = dict(task.get("scene") or {})
+    textured = bool(scene.get("texture", False))
+    if task.get("scene") is not None:
+        task["scene"] = {k: v for k, v in scene.items() if k not in APPEARANCE}
+    row = {"label": label, "pipeline": pipeline + (", textured scenes" if textured else ""),
+           "run": str(run / sub if sub else run), "textured": textured,
            "episodes": m.get("eval/episodes"),
            "distance_made_good_std": m.get("eval/distance_made_good_std"),
            "frames": base.get("frames", 0), "train_minutes": round(base.get("wall_s", 0.0) / 60, 1),
-           "task": {k: m.get("task", base.get("task", {})).get(k) for k in SAME_TASK}}
+           "task": task}
     for k, _, _ in COLUMNS:
         row[k] = m.get(f"eval/{k}")
     if row["distance_made_good"] is None:
