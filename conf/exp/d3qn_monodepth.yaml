@@ -13,3 +13,8 @@ perception:
     in_key: rgb
     out_key: depth            # the prediction takes depth's place; the ground truth moves to depth_gt
     batch: 8
+# GeoNet is trained on textured scenes (dataset underwater_textured): the same here. The scenes'
+# geometry, hence the test episodes of every other row, is unchanged (uwrl.sim.textures).
+sim:
+  scene:
+    texture: true
