@@ -450,3 +450,27 @@ def test_escape_window_means_equal_average_pooling():
     for h, w in ((1, 1), (5, 9), (23, 41), (7, 1)):
         want = torch.nn.functional.avg_pool2d(t[None, None].double(), (h, w), stride=1)[0, 0]
         assert torch.allclose(window_means(t, h, w), want, atol=1e-12)
+
+
+def test_geonet_with_odometry_warps_with_the_given_poses_and_has_no_posenet():
+    """pose_source=odometry: the loss takes the navigation transforms (the true one scores below a wrong
+    one on a scene made for it), there is no PoseNet to train, and the settings refuse depth normalisation."""
+    b, h, w = 1, 64, 128
+    geo = GeoNet(GeoNetSettings(height=h, width=w, pose_source="odometry", normalize_depth=False, smooth_weight=0.0))
+    assert geo.pose_net is None and not any("pose" in n for n, _ in geo.named_parameters())
+    K = intrinsics(b, h, w)
+    target = texture(b, h, w, seed=3)
+    depth = geo.predict(target).detach()
+    shift = torch.eye(4)[None].repeat(b, 1, 1)
+    shift[:, 0, 3] = 0.02 * float(depth.mean())                        # the source camera moved sideways
+    source, _ = inverse_warp(target, depth, shift, K)     # a view ~inv(shift) away (small motion, same depth)
+    one = GeoNet(GeoNetSettings(height=h, width=w, pose_source="odometry", normalize_depth=False,
+                                smooth_weight=0.0, num_sources=1))
+    l_true, _ = one.compute_loss(target, [source], K, odometry=[torch.linalg.inv(shift)])
+    l_wrong, _ = one.compute_loss(target, [source], K, odometry=[shift])
+    l_none, _ = one.compute_loss(target, [source], K, odometry=[torch.eye(4)[None]])
+    assert l_true < 0.5 * l_none < l_wrong
+    with pytest.raises(ValueError, match="navigation poses"):
+        one.compute_loss(target, [source], K)
+    with pytest.raises(ValueError, match="normalize_depth=false"):
+        GeoNetSettings(pose_source="odometry", normalize_depth=True)

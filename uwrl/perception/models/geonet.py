@@ -15,7 +15,8 @@
   mean-normalised disparity, summed over j = 0..2; α = (0.8, 0.1, 0.1).
 
 Depth comes out without a scale (monocular): metrics use per-image median scaling; the closed
-loop uses the fixed scale factor stored in the checkpoint.
+loop uses the fixed scale factor stored in the checkpoint. With ``pose_source="odometry"`` (not the
+seed's method) the vehicle's navigation poses replace the PoseNet, and the depth comes out in metres.
 """
 from __future__ import annotations
 
@@ -93,7 +94,7 @@ class GeoNet(PerceptionNet):
         s = self.settings
         self.scales = tuple(range(s.num_scales))
         self.depth_net = DepthNet(self.scales)
-        self.pose_net = PoseNet(num_frames=1 + s.num_sources, scale=s.pose_scale)
+        self.pose_net = PoseNet(num_frames=1 + s.num_sources, scale=s.pose_scale) if s.pose_source == "posenet" else None
 
     # ---------------------------------------------------------------- inference
     def disparities(self, rgb01: Tensor) -> list[Tensor]:
@@ -127,15 +128,24 @@ class GeoNet(PerceptionNet):
         return [pose_vec_to_mat(vecs[:, k], self.settings.rotation) for k in range(len(sources))]
 
     # ---------------------------------------------------------------- training
-    def compute_loss(self, target: Tensor, sources: Sequence[Tensor] | Tensor, K: Tensor, **_) -> tuple[Tensor, dict]:
+    def compute_loss(self, target: Tensor, sources: Sequence[Tensor] | Tensor, K: Tensor,
+                     odometry: Sequence[Tensor] | None = None, **_) -> tuple[Tensor, dict]:
         """``target`` (B, 3, H, W) frame t, ``sources`` its neighbours (a list, or (B, S, 3, H, W)),
-        ``K`` (B, 3, 3) intrinsics at this resolution; images RGB in [0, 1]."""
+        ``K`` (B, 3, 3) intrinsics at this resolution; images RGB in [0, 1]; ``odometry`` the
+        (B, 4, 4) camera transforms target → each source from navigation (used with
+        ``pose_source="odometry"`` only)."""
         if isinstance(sources, Tensor) and sources.dim() == 5:
             sources = list(sources.unbind(1))
         s = self.settings
         h, w = target.shape[-2:]
         disps = self.disparities(target)
-        Ts = self.poses(target, sources)
+        if s.pose_source == "odometry":
+            if odometry is None or len(odometry) != len(sources):
+                raise ValueError("GeoNet: pose_source=odometry needs the navigation poses of the triplet "
+                                 "(fix: a dataset with camera poses, or perception.pose_source=posenet)")
+            Ts = list(odometry)
+        else:
+            Ts = self.poses(target, sources)
         total = target.new_zeros(())
         logs: dict[str, float] = {}
         for j, disp in zip(self.scales, disps):

@@ -46,6 +46,8 @@ class GeoNetSettings(_ImageSettings):
     rotation: str = "euler"             # euler (SfMLearner/GeoNet) | axisangle (Monodepth2)
     pose_scale: float = 0.01            # PoseNet output scaling (SfMLearner/GeoNet)
     num_sources: int = 2                # source frames the PoseNet sees beside the target (a triplet: 2)
+    pose_source: str = "posenet"        # posenet (the seed) | odometry: the vehicle's navigation poses
+                                        # (what DVL + IMU give a real AUV) replace the PoseNet; depth in metres
     l1_weight: float = 0.8              # alpha_1 (seed 000)
     ssim_weight: float = 0.1            # alpha_2, on the (1 - SSIM)/2 term
     smooth_weight: float = 0.1          # alpha_3, divided by 2^j at scale j
@@ -60,6 +62,11 @@ class GeoNetSettings(_ImageSettings):
         _check(0 < self.min_depth < self.max_depth, "perception: need 0 < min_depth < max_depth")
         _check(1 <= self.num_scales <= 4, f"perception.num_scales must be in 1..4 (got {self.num_scales})")
         _check(self.num_sources >= 1, f"perception.num_sources must be >= 1 (got {self.num_sources})")
+        _check(self.pose_source in ("posenet", "odometry"),
+               f"perception.pose_source must be posenet or odometry (got {self.pose_source!r})")
+        _check(not (self.pose_source == "odometry" and self.normalize_depth),
+               "perception: odometry poses are metric, the depth must not be normalised "
+               "(fix: perception.normalize_depth=false)")
         _check(self.rotation in ("euler", "axisangle"),
                f"perception.rotation must be euler or axisangle (got {self.rotation})")
         _check(self.padding in ("border", "zeros"), f"perception.padding must be border or zeros (got {self.padding})")

@@ -1,0 +1,15 @@
+# @package _global_
+# Beyond seed 000: GeoNet's depth net, loss and budget, with the vehicle's navigation poses (the camera
+# pose of each frame, what DVL + IMU odometry gives a real AUV) in place of the PoseNet. Why: on
+# underwater_textured the depth net learns in 60 steps when given the true poses (log-depth correlation
+# with the ground truth 0.96), while the PoseNet, trained alone with the true depth, is still far from
+# the true poses after 200 steps (photometric 0.0057 against 0.0014 at the true pose): the pose is what
+# keeps geonet_depth flat within its 800 steps. The poses being metric, so is the depth (no
+# normalisation; the training-split scale factor comes out near 1). Not the seed's method: its own row.
+defaults:
+  - geonet_depth
+
+exp_name: geonet_odometry
+perception:
+  pose_source: odometry
+  normalize_depth: false
