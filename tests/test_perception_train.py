@@ -31,7 +31,7 @@ def _perception(name, path):
     return PERCEPTION.get(name)(cfg.perception)
 
 
-@pytest.mark.parametrize("exp, name", [("geonet_depth", "geonet"), ("monodepth_depth", "monodepth"),
+@pytest.mark.parametrize("exp, name", [("geonet_depth", "geonet"), ("geonet_odometry", "geonet"), ("monodepth_depth", "monodepth"),
                                        ("supervised_depth", "supervised_depth"), ("transmission_cnn", "transmission_cnn")])
 def test_tiny_run_writes_test_metrics_and_a_usable_checkpoint(train_tiny, exp, name):
     final, run_dir = train_tiny(exp)
@@ -155,6 +155,10 @@ def test_depth_table_renders_rows_from_two_runs(train_tiny, tmp_path, capsys):
     metrics = json.loads((supervised / "metrics.json").read_text())
     assert table["rows"][2]["abs_rel"] == metrics["test/abs_rel"]
     assert "GeoNet" in capsys.readouterr().out
+    _, odometry = train_tiny("geonet_odometry")                # the navigation-pose variant: its own rows
+    assert main([str(odometry), "--out", str(out)]) == 0
+    assert {r["model"] for r in json.loads((out / "table.json").read_text())["rows"]} == {"geonet_odometry"}
+    capsys.readouterr()
     # latest runs under an outputs dir; a run of another test split is refused in one line
     (tmp_path / "outputs" / "geonet_depth").mkdir(parents=True)
     geonet.rename(tmp_path / "outputs" / "geonet_depth" / "2030-01-01_00-00-00")

@@ -3,7 +3,7 @@
     python -m uwrl.cli.depth_table [RUN_DIR ...] [--outputs outputs] [--out outputs/depth_table]
 
 With no run directory, the latest finished run (one with ``metrics.json``) of each depth
-experiment under ``--outputs`` (geonet_depth, monodepth_depth, supervised_depth). One row per
+experiment under ``--outputs`` (geonet_depth, geonet_odometry, monodepth_depth, supervised_depth). One row per
 method and scaling: a monocular model gets two (per-image median scaling, the standard protocol,
 and its fixed training-split scale, what its closed loop uses), a stereo or supervised model one
 (metric, no scaling). Columns: ARD, SRD, RMSE, RMSE log, δ<1.25, δ<1.25², δ<1.25³, and the
@@ -24,8 +24,10 @@ from omegaconf import OmegaConf
 
 from uwrl.cli.common import USER_ERRORS, fail
 
-DEPTH_EXPERIMENTS = ("geonet_depth", "monodepth_depth", "supervised_depth")
+DEPTH_EXPERIMENTS = ("geonet_depth", "geonet_odometry", "monodepth_depth", "supervised_depth")
 METHODS = {"geonet": ("GeoNet (seed 000)", "self-supervised, monocular video"),
+           "geonet_odometry": ("GeoNet depth net, navigation poses (beyond seed 000)",
+                               "self-supervised, monocular video + odometry"),
            "monodepth": ("MonoDepth-style (Godard 2017)", "self-supervised, stereo pairs"),
            "supervised_depth": ("Supervised depth net (seed 003)", "supervised, ground-truth depth")}
 # (metrics key, column title, higher is better)
@@ -55,6 +57,8 @@ def rows_of(run: Path) -> tuple[list[dict], dict]:
     """The table rows of one run, and the identity of the test split it was scored on."""
     metrics, cfg = _load(run)
     model = cfg.get("perception", {}).get("name")
+    if model == "geonet" and cfg["perception"].get("pose_source") == "odometry":
+        model = "geonet_odometry"
     if model not in METHODS or "test/abs_rel" not in metrics:
         raise ValueError(f"{run}: not a finished depth run (perception={model}) "
                          f"(fix: pass runs of {', '.join(DEPTH_EXPERIMENTS)})")
