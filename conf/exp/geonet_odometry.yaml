@@ -13,3 +13,8 @@ exp_name: geonet_odometry
 perception:
   pose_source: odometry
   normalize_depth: false
+  # With metric poses the depth must be right in metres from the start: at min_depth 0.1 an untrained
+  # sigmoid (0.5) means 0.2 m, the 0.1 m steps then warp far out of place, and the first run's
+  # disparities saturated by step 60 (smoothness exactly 0, steps 3x slower). At 1.0 it starts at
+  # 1.9 m; nearer than 1 m is rare in these sequences (the exploration turns away at 2 m).
+  min_depth: 1.0

@@ -25,6 +25,12 @@ perception:
   # saturated tail (logit -3 to -5) and the run with 0.3 stayed at validation ARD 0.92 from step 200 to 800
   # (underwater_textured). 0.07 x 416 px = 29 px allows 1.0 m, as on KITTI, and starts at 2 m.
   max_disp: 0.07
+  # Left-right consistency 0.1, not Godard's 1.0: with 1.0 the disparity stayed at its initial value
+  # (2 m everywhere, spread 1e-4) for all 800 steps of the run with max_disp 0.07 (test ARD 0.70): the
+  # L1 consistency gradient, constant in size, outweighs these hazy frames' weak appearance gradient.
+  # In a 60-step check on 64 train pairs 0.1 let it move (appearance at scale 0 0.032 -> 0.013; with
+  # 1.0 it stayed at 0.03-0.07).
+  lr_weight: 0.1
 trainer:
   total_steps: 800
   epochs: 0
