@@ -281,6 +281,10 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
     by = {r["label"]: r for r in build_table(tmp_path)["rows"]}
     row = by["d3qn (a) evaluated on GeoNet depth"]
     assert row["distance_made_good"] == 7.0 and row["textured"] and "textured scenes" in row["pipeline"]
+    m = json.loads(d.joinpath("metrics.json").read_text())       # a geonet_odometry model: labelled as such
+    d.joinpath("metrics.json").write_text(json.dumps({**m, "eval/perception": "geonet with navigation poses (x.pt)"}))
+    labels = [r["label"] for r in build_table(tmp_path)["rows"]]
+    assert "d3qn (a) evaluated on GeoNet-with-navigation-poses depth" in labels
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
     with pytest.raises(ValueError, match="max_steps"):
         build_table(tmp_path)

@@ -74,10 +74,10 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
         raise FileNotFoundError(f"{cfg_path} missing (fix: RUN must be a run directory made by make train)")
     cfg = OmegaConf.load(cfg_path)
     changes = list(changes or [])
-    if changes:
-        cfg = with_changes(cfg, changes)
     if perception:
         cfg = with_perception(cfg, perception, checkpoint, cfg.algo.get("obs_key"))
+    if changes:                      # after the perception swap, so perception.* can be changed too
+        cfg = with_changes(cfg, changes)
     state = Run.load(run_dir)
     torch.set_num_threads(cfg.threads or 1)
     n = episodes or cfg.trainer.final_eval_episodes
@@ -91,7 +91,11 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     settings = make_core(cfg, 1, seed=0).describe()
     metrics.update({"eval/split": split, "eval/episodes": n, "checkpoint_frames": int(state["frames"])})
     if perception:
-        metrics["eval/perception"] = f"{perception} ({cfg.perception.checkpoint})"
+        from uwrl.perception.checkpoint import load_checkpoint
+
+        poses = load_checkpoint(cfg.perception.checkpoint, perception).get("settings", {}).get("pose_source")
+        variant = " with navigation poses" if poses == "odometry" else ""
+        metrics["eval/perception"] = f"{perception}{variant} ({cfg.perception.checkpoint})"
     if changes:
         metrics["eval/changes"] = " ".join(changes)
     (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))

@@ -62,6 +62,8 @@ def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> d
     textured = bool(scene.get("texture", False))
     if task.get("scene") is not None:
         task["scene"] = {k: v for k, v in scene.items() if k not in APPEARANCE}
+    if "with navigation poses" in str(m.get("eval/perception", "")):
+        label = label.replace("GeoNet depth", "GeoNet-with-navigation-poses depth")   # geonet_odometry's model
     row = {"label": label, "pipeline": pipeline + (", textured scenes" if textured else ""),
            "run": str(run / sub if sub else run), "textured": textured,
            "episodes": m.get("eval/episodes"),
