@@ -311,3 +311,15 @@ def test_policy_trained_on_sim_depth_evaluates_on_geonet_depth(train_tiny, tmp_p
     assert m2["eval/distance_made_good"] == pytest.approx(m["eval/distance_made_good"], abs=3.0)
     with pytest.raises(ValueError, match="txture"):
         evaluate_run(run_dir, episodes=1, changes=["sim.scene.txture=true"])
+
+
+def test_perception_swap_composes_in_a_fresh_interpreter():
+    """``make eval --perception`` runs in a process that has imported nothing else: the schemas the
+    composition needs must be registered by the CLI itself (this once failed outside pytest)."""
+    import subprocess
+    import sys
+
+    code = ("from omegaconf import OmegaConf; from uwrl.cli.evaluate import with_perception; "
+            "print(with_perception(OmegaConf.create({'algo': {}}), 'geonet', '/tmp/x.pt', 'depth').perception.name)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip().splitlines()[-1] == "geonet", out.stderr[-400:]

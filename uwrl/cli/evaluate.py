@@ -23,6 +23,7 @@ def with_perception(cfg, name: str, checkpoint: str, out_key: str | None):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf, open_dict
 
+    import uwrl.config  # noqa: F401  (registers the schemas the composition needs)
     from uwrl.cli.common import CONF_DIR, known_options
 
     from uwrl.cli.train import resolve_latest
