@@ -86,7 +86,8 @@ def model_batch(name: str, b: dict, seed: int | None = None, patches_per_frame: 
                 targets: str = "both") -> dict[str, Any]:
     """The keyword arguments of ``compute_loss`` for model ``name`` from a collated dataset batch."""
     if name == "geonet":
-        odometry = [torch.linalg.inv(b[f"pose_{k}"]) @ b["pose"] for k in ("prev", "next")]   # camera t -> source
+        odometry = ([torch.linalg.inv(b[f"pose_{k}"]) @ b["pose"] for k in ("prev", "next")]   # camera t -> source
+                    if {"pose", "pose_prev", "pose_next"} <= set(b) else None)
         return {"target": b["rgb"], "sources": [b["rgb_prev"], b["rgb_next"]], "K": b["K"], "odometry": odometry}
     if name == "monodepth":
         return {"left": b["rgb"], "right": b["rgb_right"]}
