@@ -282,7 +282,8 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
     row = by["d3qn (a) evaluated on GeoNet depth"]
     assert row["distance_made_good"] == 7.0 and row["textured"] and "textured scenes" in row["pipeline"]
     m = json.loads(d.joinpath("metrics.json").read_text())       # a geonet_odometry model: labelled as such
-    d.joinpath("metrics.json").write_text(json.dumps({**m, "eval/perception": "geonet with navigation poses (x.pt)"}))
+    d.joinpath("metrics.json").write_text(json.dumps({**m, "eval/perception": "geonet with navigation poses (x.pt)",
+                                                      "eval/perception_pose_source": "odometry"}))
     labels = [r["label"] for r in build_table(tmp_path)["rows"]]
     assert "d3qn (a) evaluated on GeoNet-with-navigation-poses depth" in labels
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
@@ -298,6 +299,7 @@ def test_policy_trained_on_sim_depth_evaluates_on_geonet_depth(train_tiny, tmp_p
     m = evaluate_run(run_dir, episodes=2, perception="geonet", checkpoint=ck)
     saved = json.loads((run_dir / "eval_geonet" / "metrics.json").read_text())
     assert saved["eval/perception"].startswith("geonet") and ck in saved["eval/perception"]
+    assert saved["eval/perception_pose_source"] == "posenet"
     assert "eval/distance_made_good" in m and (run_dir / "eval_geonet" / "run.mcap").is_file()
     from uwrl.recording import RunReader
 

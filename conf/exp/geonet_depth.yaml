@@ -23,7 +23,7 @@ perception:
   batch_size: 4
   # Every earlier run collapsed to a flat depth (validation ARD ~0.39 = a constant map under median
   # scaling): four full runs on the flat-coloured underwater_small, then three 100-step starts on
-  # underwater_textured. What the diagnoses found, and what changed:
+  # underwater_textured. What the diagnoses found (one-off scripts, not project commands), and what changed:
   # 1. The data: the true depth + pose warp beat a constant depth by 0.0002 photometric error there
   #    (24 train triplets); with textures (dataset underwater_textured) by 0.0005, and no warp at all
   #    costs 0.0052 against the true warp's 0.0010. Direct pose fits with the true depth recover

@@ -1,6 +1,7 @@
 # @package _global_
 # Beyond seed 000: GeoNet's depth net, loss and budget, with the vehicle's navigation poses (the camera
-# pose of each frame, what DVL + IMU odometry gives a real AUV) in place of the PoseNet. Why: on
+# pose of each frame, what DVL + IMU odometry gives a real AUV) in place of the PoseNet. Why (one-off
+# diagnostic scripts, not project commands): on
 # underwater_textured the depth net learns in 60 steps when given the true poses (log-depth correlation
 # with the ground truth 0.96), while the PoseNet, trained alone with the true depth, is still far from
 # the true poses after 200 steps (photometric 0.0057 against 0.0014 at the true pose): the pose is what

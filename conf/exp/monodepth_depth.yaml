@@ -28,7 +28,7 @@ perception:
   # Left-right consistency 0.1, not Godard's 1.0: with 1.0 the disparity stayed at its initial value
   # (2 m everywhere, spread 1e-4) for all 800 steps of the run with max_disp 0.07 (test ARD 0.70): the
   # L1 consistency gradient, constant in size, outweighs these hazy frames' weak appearance gradient.
-  # In a 60-step check on 64 train pairs 0.1 let it move (appearance at scale 0 0.032 -> 0.013; with
+  # In a one-off 60-step check (a script outside the project) on 64 train pairs 0.1 let it move (appearance at scale 0 0.032 -> 0.013; with
   # 1.0 it stayed at 0.03-0.07).
   lr_weight: 0.1
 trainer:

@@ -97,6 +97,8 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
         poses = load_checkpoint(cfg.perception.checkpoint, perception).get("settings", {}).get("pose_source")
         variant = " with navigation poses" if poses == "odometry" else ""
         metrics["eval/perception"] = f"{perception}{variant} ({cfg.perception.checkpoint})"
+        if poses:
+            metrics["eval/perception_pose_source"] = poses      # geonet: posenet | odometry (geonet_odometry)
     if changes:
         metrics["eval/changes"] = " ".join(changes)
     (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))

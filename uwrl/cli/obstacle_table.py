@@ -25,9 +25,10 @@ import sys
 from pathlib import Path
 
 from uwrl.cli.common import USER_ERRORS, fail
+from uwrl.cli.evaluate import eval_dir_name
 
 # (experiment, evaluation dirs inside its run (the first present), row label, pipeline)
-_ON_GEONET = ("eval_geonet_sim.scene.texture-true", "eval_geonet")
+_ON_GEONET = (eval_dir_name("geonet", ["sim.scene.texture=true"]), eval_dir_name("geonet", []))
 ROWS = (("d3qn_simdepth", "", "d3qn (a) simulator depth", "sim depth -> CtrlNet"),
         ("d3qn_monodepth", "", "d3qn (b) GeoNet depth (seed 000)", "RGB -> GeoNet -> CtrlNet"),
         ("d3qn_simdepth", _ON_GEONET, "d3qn (a) evaluated on GeoNet depth", "RGB -> GeoNet -> CtrlNet(a)"),
@@ -62,10 +63,10 @@ def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> d
     textured = bool(scene.get("texture", False))
     if task.get("scene") is not None:
         task["scene"] = {k: v for k, v in scene.items() if k not in APPEARANCE}
-    if "with navigation poses" in str(m.get("eval/perception", "")):
+    if m.get("eval/perception_pose_source") == "odometry":
         label = label.replace("GeoNet depth", "GeoNet-with-navigation-poses depth")   # geonet_odometry's model
     row = {"label": label, "pipeline": pipeline + (", textured scenes" if textured else ""),
-           "run": str(run / sub if sub else run), "textured": textured,
+           "run": str(run / sub), "textured": textured,
            "episodes": m.get("eval/episodes"),
            "distance_made_good_std": m.get("eval/distance_made_good_std"),
            "frames": base.get("frames", 0), "train_minutes": round(base.get("wall_s", 0.0) / 60, 1),
