@@ -3,11 +3,13 @@ its end. Works for any task core: discrete or continuous actions, images or stat
 from __future__ import annotations
 
 import inspect
+import sys
 import time
 
 import numpy as np
 import torch
 from omegaconf import OmegaConf, open_dict
+from tqdm import tqdm
 
 from uwrl.build import make_core, make_observer
 from uwrl.splits import split_seed
@@ -103,6 +105,9 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     if hasattr(core, "scene_boxes"):   # static geometry (obstacles) of each kept episode
         for i, ep in enumerate(kept):
             ep["scene"] = core.scene_boxes(i)
+    # finished episodes of n; leave=False: inside a training run it clears under the training's bar
+    bar = tqdm(total=n, unit="ep", desc=f"eval {split}", leave=False, dynamic_ncols=True, file=sys.stderr,
+               disable=not OmegaConf.select(cfg, "logger.progress", default=True), mininterval=1.0 if sys.stderr.isatty() else 30.0)
     t0 = time.perf_counter()
     steps = 0
     while active.any():
@@ -152,7 +157,10 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
                 else:                      # state tasks record the state beside each step
                     ep["state"].append(obs[i].copy())
                 ep["pose"].append(info["pose"][i].copy())
+        bar.update(int((active & done).sum()))
+        bar.set_postfix(step=steps, refresh=False)
         active &= ~done
+    bar.close()
     wall = time.perf_counter() - t0
     success = flags.get("success", np.zeros(n, bool))
     for i, ep in enumerate(kept):
