@@ -367,6 +367,12 @@ def test_depth_errors_masks_scales_and_clips():
     med.update(np.array([[3.0, 3.0]]), np.array([[1.0, 1.0]]), batched=False)
     assert med.ratios == pytest.approx([2.0, 3.0]) and med.result()["abs_rel"] == pytest.approx(0.0)
     assert fixed_scale([2.0, 3.0, 10.0]) == 3.0
+    by = DepthEvaluator(0.1, 20.0, scaling="none")              # one label per image: its water type
+    by.update(np.array([[[1.0]], [[4.0]], [[2.0]]]), np.array([[[1.0]], [[2.0]], [[3.0]]]), groups=["a", "b", "b"])
+    assert by.groups == ["a", "b"] and by.result(group="a")["abs_rel"] == 0.0 and by.result(group="a")["images"] == 1
+    assert by.result(group="b")["abs_rel"] == pytest.approx((0.5 + 0.5) / 2) and by.result()["images"] == 3
+    with pytest.raises(ValueError, match="no image of c"):
+        by.result(group="c")
     with pytest.raises(ValueError, match="scaling must be"):
         depth_errors(gt, pred, scaling="mean")
 

@@ -43,6 +43,8 @@ def test_tiny_run_writes_test_metrics_and_a_usable_checkpoint(train_tiny, exp, n
         assert DEPTH_KEYS <= set(metrics)
         assert metrics["test/scaling"] == ("median" if name == "geonet" else "none")
         assert metrics["test/depth_range_m"] == [0.1, 20.0] and metrics["test/images"] == 8
+        waters = sorted(k.split("/")[2] for k in metrics if k.startswith("test/water/") and k.endswith("/abs_rel"))
+        assert waters and sum(metrics[f"test/water/{w}/images"] for w in waters) == 8     # every test frame in one water
     if name == "geonet":                                     # monocular: also its fixed training-split scale
         assert {f"test/fixed_scale/{k}" for k in DEPTH_METRICS} <= set(metrics) and metrics["test/scale_factor"] > 0
     assert metrics["task"]["dataset"] == "tiny_64x64" and metrics["task"]["steps"] == 4
@@ -81,6 +83,19 @@ def test_tiny_run_writes_test_metrics_and_a_usable_checkpoint(train_tiny, exp, n
     for m in maps:
         assert ep[f"/perception/{m}"].shape == (2, 64, 64)
     assert "val/abs_rel" in reader.scalars() or "val/transmission_mae" in reader.scalars()
+
+
+def test_make_eval_of_a_perception_run_scores_its_model_again(train_tiny):
+    from uwrl.cli.evaluate import evaluate_run
+
+    _, run_dir = train_tiny("geonet_depth")
+    trained = json.loads((run_dir / "metrics.json").read_text())
+    again = evaluate_run(run_dir)
+    for k in ("test/abs_rel", "test/a1", "test/fixed_scale/rmse", "test/scale_factor"):
+        assert again[k] == pytest.approx(trained[k], rel=1e-6), k
+    assert json.loads((run_dir / "eval" / "metrics.json").read_text())["test/a1"] == again["test/a1"]
+    with pytest.raises(ValueError, match="perception run"):
+        evaluate_run(run_dir, perception="geonet")
 
 
 def test_replay_of_the_examples_shows_rgb_gt_and_prediction(train_tiny, tmp_path):
@@ -154,6 +169,9 @@ def test_depth_table_renders_rows_from_two_runs(train_tiny, tmp_path, capsys):
     assert "4 × 2" in md and "tiny_64x64" in md                 # budget and test split beside the figures
     metrics = json.loads((supervised / "metrics.json").read_text())
     assert table["rows"][2]["abs_rel"] == metrics["test/abs_rel"]
+    per_water = table["rows"][2]["per_water"]                  # and each water type's own figures
+    assert per_water and all(per_water[w]["a1"] == metrics[f"test/water/{w}/a1"] for w in per_water)
+    assert "Per water type:" in md and f"{next(iter(per_water))} (" in md
     assert "GeoNet" in capsys.readouterr().out
     _, odometry = train_tiny("geonet_odometry")                # the navigation-pose variant: its own rows
     assert main([str(odometry), "--out", str(out)]) == 0

@@ -53,6 +53,15 @@ def _load(run: Path) -> tuple[dict, dict]:
     return json.loads(m.read_text()), OmegaConf.to_container(OmegaConf.load(c), resolve=True)
 
 
+def _values(metrics: dict, prefix: str) -> dict:
+    """The columns under ``prefix``, and ``per_water`` ({water: {column: value, "images": n}}) where
+    the run was scored per water type (runs scored before uwrl did that have none)."""
+    waters = sorted(k.split("/")[-2] for k in metrics if k.startswith(f"{prefix}/water/") and k.endswith("/abs_rel"))
+    per_water = {w: {**{k: metrics[f"{prefix}/water/{w}/{k}"] for k, _, _ in COLUMNS},
+                     "images": metrics.get(f"test/water/{w}/images")} for w in waters}
+    return {**{k: metrics[f"{prefix}/{k}"] for k, _, _ in COLUMNS}, "per_water": per_water}
+
+
 def rows_of(run: Path) -> tuple[list[dict], dict]:
     """The table rows of one run, and the identity of the test split it was scored on."""
     metrics, cfg = _load(run)
@@ -71,12 +80,12 @@ def rows_of(run: Path) -> tuple[list[dict], dict]:
             "budget_text": f"{budget['steps']} × {budget['batch_size']} ({budget['epochs']} ep, {minutes:.0f} min)"}
     rows = []
     if metrics.get("test/scaling") == "median":
-        rows.append({**base, "scaling": "per-image median", **{k: metrics[f"test/{k}"] for k, _, _ in COLUMNS}})
+        rows.append({**base, "scaling": "per-image median", **_values(metrics, "test")})
         if "test/fixed_scale/abs_rel" in metrics:
             rows.append({**base, "scaling": f"fixed ×{metrics['test/scale_factor']:.3g} (train split)",
-                         **{k: metrics[f"test/fixed_scale/{k}"] for k, _, _ in COLUMNS}})
+                         **_values(metrics, "test/fixed_scale")})
     else:
-        rows.append({**base, "scaling": "none (metric)", **{k: metrics[f"test/{k}"] for k, _, _ in COLUMNS}})
+        rows.append({**base, "scaling": "none (metric)", **_values(metrics, "test")})
     split = {"dataset": s.get("dataset"), "dataset_hash": metrics.get("test/dataset_hash"), "image": s.get("image"),
              "test_images": metrics.get("test/images"), "depth_range_m": metrics.get("test/depth_range_m")}
     return rows, split
@@ -116,8 +125,27 @@ def to_markdown(table: dict) -> str:
     for r in table["rows"]:
         cells = [f"**{r[k]:.3f}**" if r[k] == best[k] and len(table["rows"]) > 1 else f"{r[k]:.3f}" for k, _, _ in COLUMNS]
         lines.append(f"| {r['method']} | {r['training']} | {r['scaling']} | " + " | ".join(cells) + f" | {r['budget_text']} |")
+    lines += _per_water_markdown(table["rows"])
     lines += ["", "Runs: " + "; ".join(sorted({r["run"] for r in table["rows"]}))]
     return "\n".join(lines) + "\n"
+
+
+PER_WATER = (("abs_rel", "ARD"), ("rmse", "RMSE"), ("a1", "δ1"))
+
+
+def _per_water_markdown(rows: list[dict]) -> list[str]:
+    """ARD / RMSE / δ1 of each row in each water type (the water bounds how far anything can be seen)."""
+    waters = sorted({w for r in rows for w in r.get("per_water", {})})
+    if not waters:
+        return []
+    images = {w: next(r["per_water"][w]["images"] for r in rows if w in r.get("per_water", {})) for w in waters}
+    head = " | ".join(f"{w} ({images[w]} frames) {c}" for w in waters for _, c in PER_WATER)
+    out = ["", "Per water type:", "", f"| Method | Scaling | {head} |", "|---|---|" + "---:|" * (len(waters) * len(PER_WATER))]
+    for r in rows:
+        pw = r.get("per_water", {})
+        cells = [f"{pw[w][k]:.3f}" if w in pw else "–" for w in waters for k, _ in PER_WATER]
+        out.append(f"| {r['method']} | {r['scaling']} | " + " | ".join(cells) + " |")
+    return out
 
 
 def to_text(table: dict) -> str:

@@ -75,12 +75,16 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
         raise FileNotFoundError(f"{cfg_path} missing (fix: RUN must be a run directory made by make train)")
     cfg = OmegaConf.load(cfg_path)
     changes = list(changes or [])
+    if cfg.trainer.name == "perception":
+        torch.set_num_threads(cfg.threads or 1)
+        cfg = with_changes(cfg, changes + [f"trainer.split={split}"])
+        return _evaluate_perception(cfg, run_dir, perception, changes)
     if perception:
         cfg = with_perception(cfg, perception, checkpoint, cfg.algo.get("obs_key"))
     if changes:                      # after the perception swap, so perception.* can be changed too
         cfg = with_changes(cfg, changes)
-    state = Run.load(run_dir)
     torch.set_num_threads(cfg.threads or 1)
+    state = Run.load(run_dir)
     n = episodes or cfg.trainer.final_eval_episodes
     algo = make_algo(cfg, make_env(cfg, 1, seed=cfg.seed))
     algo.load_state_dict(state["algo"])
@@ -107,6 +111,27 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     (out_dir / "table.md").write_text("\n".join(lines) + "\n")
     print_table(f"{cfg.exp_name}: {n} {split} episodes without exploration of {run_dir}", metrics, settings)
     print(f"written: {out_dir / 'metrics.json'}, {out_dir / 'table.md'}, {out_dir / 'run.mcap'}")
+    return metrics
+
+
+def _evaluate_perception(cfg, run_dir: Path, perception: str | None, changes: list[str]) -> dict:
+    """A perception run: its model.pt scored on the test split again, into ``<run dir>/eval/``."""
+    from uwrl.train.perception import evaluate_perception_run
+    from uwrl.train.run import print_table
+
+    if perception:
+        raise ValueError(f"{run_dir} is a perception run; --perception swaps the model of a closed-loop run "
+                         f"(fix: drop --perception, or RUN=<a d3qn run>)")
+    out_dir = run_dir / eval_dir_name(None, changes)
+    out_dir.mkdir(exist_ok=True)
+    metrics, settings = evaluate_perception_run(cfg, run_dir, out_dir)
+    if changes:
+        metrics["eval/changes"] = " ".join(changes)
+    (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))
+    lines = ["| metric | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in metrics.items()]
+    (out_dir / "table.md").write_text("\n".join(lines) + "\n")
+    print_table(f"{cfg.exp_name}: {run_dir / 'model.pt'} on the {cfg.trainer.split} split of {cfg.dataset.name}", metrics, settings)
+    print(f"written: {out_dir / 'metrics.json'}, {out_dir / 'table.md'}")
     return metrics
 
 

@@ -28,7 +28,7 @@ everything is computed in float64.
 """
 from __future__ import annotations
 
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -127,31 +127,39 @@ class DepthEvaluator:
         self.rows: list[dict[str, float]] = []
         self.skipped = 0
 
-    def update(self, gt, pred, batched: bool = True) -> None:
+    def update(self, gt, pred, batched: bool = True, groups: Sequence[str] | None = None) -> None:
+        """``groups``: a label per image (e.g. its water type), for ``result(group=...)``."""
         gt, pred = _np(gt), _np(pred)
         if not batched or gt.ndim <= 2:
             gt, pred = gt[None], pred[None]
-        for g, p in zip(gt, pred):
+        groups = list(groups) if groups is not None else [None] * len(gt)
+        for g, p, label in zip(gt, pred, groups):
             row = depth_errors(g, p, self.min_depth, self.max_depth, self.scaling)
             if row is None:
                 self.skipped += 1
             else:
-                self.rows.append(row)
+                self.rows.append({**row, "group": label})
+
+    @property
+    def groups(self) -> list[str]:
+        return sorted({r["group"] for r in self.rows if r["group"] is not None})
 
     @property
     def ratios(self) -> list[float]:
         return [r["scale"] for r in self.rows]
 
-    def result(self) -> dict[str, Any]:
-        if not self.rows:
-            raise ValueError(f"depth metrics: no image had pixels with depth in ({self.min_depth}, {self.max_depth}) m "
-                             f"(fix: check the ground truth or the depth range)")
-        out: dict[str, Any] = {k: float(np.mean([r[k] for r in self.rows])) for k in DEPTH_METRICS}
-        out.update({"images": len(self.rows), "skipped_images": self.skipped,
+    def result(self, group: str | None = None) -> dict[str, Any]:
+        """Means over the images (of ``group`` only, when given)."""
+        rows = [r for r in self.rows if group is None or r["group"] == group]
+        if not rows:
+            raise ValueError(f"depth metrics: no image{f' of {group}' if group else ''} had pixels with depth in "
+                             f"({self.min_depth}, {self.max_depth}) m (fix: check the ground truth or the depth range)")
+        out: dict[str, Any] = {k: float(np.mean([r[k] for r in rows])) for k in DEPTH_METRICS}
+        out.update({"images": len(rows), "skipped_images": self.skipped if group is None else None,
                     "scaling": self.scaling if isinstance(self.scaling, str) else f"fixed {self.scaling:g}",
                     "depth_range_m": [self.min_depth, self.max_depth]})
         if self.scaling == "median":
-            r = np.asarray(self.ratios)
+            r = np.asarray([x["scale"] for x in rows])
             out["median_ratio"] = float(np.median(r))
             out["ratio_std_over_median"] = float(np.std(r / np.median(r)))
         return out

@@ -170,7 +170,7 @@ def evaluate_depth(predict: Callable[[Tensor], Tensor], ds, indices: Sequence[in
     for b in _frames(ds, indices, batch_size, "depth metrics", progress):
         pred = predict(b["rgb"])
         for ev in evs:
-            ev.update(b["depth"], pred)
+            ev.update(b["depth"], pred, groups=b.get("water"))      # per water type too: ev.result(group=...)
     return evs
 
 
@@ -330,9 +330,11 @@ def train_perception(cfg, run: Run, resume_state: dict | None = None) -> dict:
         interrupted(e, run, step * (locals().get("bs") or 0), checkpoint if "checkpoint" in locals() else None, bar)
 
 
-def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: dict, step: int, bs: int, describe: dict,
-            save_checkpoint) -> dict:
-    """Scale factor, model.pt, test metrics, example frames, metrics.json and the table."""
+def score_split(cfg, model, name: str, root, dataset_hash: str, camera: dict, scale: float | None = None) -> dict:
+    """The final metrics of ``model`` on ``trainer.split`` of the dataset at ``root``: depth metrics
+    (a monocular model's with per-image median scaling and with its fixed training-split ``scale``,
+    computed here when None), each also per water type (``<split>/water/<w>/...``), or the
+    transmission MAE overall and per water type."""
     from uwrl.data.dataset import McapDataset
 
     T, D = cfg.trainer, cfg.dataset
@@ -344,17 +346,17 @@ def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: di
     test_ds = McapDataset(root, split, "frame")
     idx = spaced(len(test_ds), T.test_images)
     final: dict[str, Any] = {}
-    scale = None
 
     def predict(rgb: Tensor) -> Tensor:
         return predict_depth(model, rgb, camera)
 
     if cls.monocular:
-        frames_ds = McapDataset(root, "train", "frame")
-        scale, ratios = train_scale_factor(predict, frames_ds, spaced(len(frames_ds), T.scale_images), min_depth,
-                                           max_depth, T.eval_batch_size, progress)
+        if scale is None:
+            frames_ds = McapDataset(root, "train", "frame")
+            scale, ratios = train_scale_factor(predict, frames_ds, spaced(len(frames_ds), T.scale_images), min_depth,
+                                               max_depth, T.eval_batch_size, progress)
+            final[f"{split}/scale_factor_images"] = len(ratios)
         final[f"{split}/scale_factor"] = scale
-        final[f"{split}/scale_factor_images"] = len(ratios)
     if cls.output_kind == "depth":
         scalings = ["median", scale] if cls.monocular else ["none"]
         evs = evaluate_depth(predict, test_ds, idx, scalings, min_depth, max_depth, T.eval_batch_size, progress)
@@ -364,6 +366,11 @@ def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: di
         if cls.monocular:
             final[f"{split}/median_ratio_std"] = r["ratio_std_over_median"]
             final.update(_depth_row(f"{split}/fixed_scale", evs[1].result()))
+        for w in evs[0].groups:     # the water decides how far anything can be seen: one row per water type
+            final.update(_depth_row(f"{split}/water/{w}", evs[0].result(group=w)))
+            final[f"{split}/water/{w}/images"] = evs[0].result(group=w)["images"]
+            if cls.monocular:
+                final.update(_depth_row(f"{split}/fixed_scale/water/{w}", evs[1].result(group=w)))
         final[f"{split}/images"] = r["images"]
         final[f"{split}/depth_range_m"] = r["depth_range_m"]
     else:
@@ -373,12 +380,25 @@ def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: di
         final[f"{split}/images"] = len(idx)
     final[f"{split}/frames_total"] = len(test_ds)
     final[f"{split}/dataset_hash"] = dataset_hash          # the split's identity (the dataset's config hash)
+    return final
+
+
+def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: dict, step: int, bs: int, describe: dict,
+            save_checkpoint) -> dict:
+    """Scale factor, model.pt, test metrics, example frames, metrics.json and the table."""
+    from uwrl.data.dataset import McapDataset
+
+    T, D = cfg.trainer, cfg.dataset
+    split = T.split
+    final = score_split(cfg, model, name, root, dataset_hash, camera)
+    scale = final.get(f"{split}/scale_factor")
     extra = {"exp_name": cfg.exp_name, "seed": int(cfg.seed), "run_dir": str(run.dir), "dataset": str(D.name),
              "dataset_hash": dataset_hash, "steps": int(step), "batch_size": int(bs),
              "samples": int(step * bs), "metrics": {k: v for k, v in final.items() if isinstance(v, (int, float))}}
     path = save_checkpoint(run.dir / "model.pt", model, scale_factor=scale, camera=camera or None, extra=extra)
     final["model"] = str(path)
-    _record_examples(run, model, test_ds, camera, scale, T.examples, step * bs, min_depth, max_depth)
+    _record_examples(run, model, McapDataset(root, split, "frame"), camera, scale, T.examples, step * bs,
+                     float(D.min_depth), float(D.max_depth))
     run.log(step * bs, {k: v for k, v in final.items() if isinstance(v, float)}, curve=False)
     run.finish(final, describe)
     print_table(f"{cfg.exp_name}: perception={name} on the {split} split of {D.name} ({final[f'{split}/images']} frames, "
@@ -416,3 +436,25 @@ def _record_examples(run: Run, model, ds, camera: dict, scale: float | None, n: 
             values.append({"transmission_mae": float(np.abs(pred - gt)[hit].mean()) if hit.any() else 0.0})
         images.append(im)
     run.record_frames("eval", frames, images, values, {"examples": "perception", "split": str(ds.split)})
+
+
+def evaluate_perception_run(cfg, run_dir: Path, out_dir: Path) -> tuple[dict, dict]:
+    """``make eval RUN=<perception run>``: score the run's ``model.pt`` (its fixed scale as saved) on
+    ``trainer.split`` again, e.g. after uwrl gained a metric; returns (metrics, settings)."""
+    from uwrl.data.record import ensure_dataset
+    from uwrl.perception.checkpoint import load_checkpoint, model_from_checkpoint
+
+    name = cfg.perception.name
+    ck = load_checkpoint(run_dir / "model.pt", name)
+    model = model_from_checkpoint(ck)
+    root = ensure_dataset(cfg, progress=bool(cfg.logger.progress))
+    manifest = json.loads((Path(root) / "manifest.json").read_text())
+    dataset_hash = str(manifest.get("config_hash", ""))[:12]
+    trained_on = (ck.get("extra") or {}).get("dataset_hash", dataset_hash)
+    if dataset_hash != trained_on:
+        raise ValueError(f"{run_dir}: data/{cfg.dataset.name} was recorded with another config ({dataset_hash}) than the "
+                         f"run's ({trained_on}) (fix: make dataset DATASET={cfg.dataset.name} ARGS=overwrite=true with the run's config)")
+    final = score_split(cfg, model, name, root, dataset_hash, ck.get("camera") or {}, ck.get("scale_factor"))
+    final["model"] = str(run_dir / "model.pt")
+    settings = {"dataset": cfg.dataset.name, "model": name, "split": cfg.trainer.split}
+    return final, settings
