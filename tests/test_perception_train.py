@@ -96,6 +96,11 @@ def test_make_eval_of_a_perception_run_scores_its_model_again(train_tiny):
     assert json.loads((run_dir / "eval" / "metrics.json").read_text())["test/a1"] == again["test/a1"]
     with pytest.raises(ValueError, match="perception run"):
         evaluate_run(run_dir, perception="geonet")
+    from uwrl.cli.depth_table import rows_of
+
+    again_file = run_dir / "eval" / "metrics.json"            # the depth table takes the newer scoring
+    again_file.write_text(json.dumps({**again, "test/abs_rel": 0.5}))
+    assert rows_of(run_dir)[0][0]["abs_rel"] == 0.5
 
 
 def test_replay_of_the_examples_shows_rgb_gt_and_prediction(train_tiny, tmp_path):

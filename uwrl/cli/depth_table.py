@@ -8,8 +8,10 @@ method and scaling: a monocular model gets two (per-image median scaling, the st
 and its fixed training-split scale, what its closed loop uses), a stereo or supervised model one
 (metric, no scaling). Columns: ARD, SRD, RMSE, RMSE log, δ<1.25, δ<1.25², δ<1.25³, and the
 training budget of each (steps × batch, epochs, minutes). The best value of each column is bold
-in the markdown. Rows from different test splits (another dataset, another config hash, another
-depth cap or frame count) are refused: one table, one test split.
+in the markdown, and a second table gives ARD / RMSE / δ1 per water type. A run re-scored by
+``make eval RUN=<run>`` (its ``eval/metrics.json``) shows those newer figures. Rows from
+different test splits (another dataset, another config hash, another depth cap or frame
+count) are refused: one table, one test split.
 
 Prints the table and writes ``table.md`` and ``table.json`` into ``--out``.
 """
@@ -50,7 +52,11 @@ def _load(run: Path) -> tuple[dict, dict]:
     if not m.is_file() or not c.is_file():
         raise FileNotFoundError(f"{run}: no metrics.json / config.yaml (fix: pass a finished run of "
                                 f"{', '.join(DEPTH_EXPERIMENTS)}, e.g. outputs/geonet_depth/<timestamp>)")
-    return json.loads(m.read_text()), OmegaConf.to_container(OmegaConf.load(c), resolve=True)
+    metrics = json.loads(m.read_text())
+    again = run / "eval" / "metrics.json"       # make eval RUN=<run> scored the same model.pt again (newer metrics)
+    if again.is_file():
+        metrics.update({k: v for k, v in json.loads(again.read_text()).items() if k.startswith("test/")})
+    return metrics, OmegaConf.to_container(OmegaConf.load(c), resolve=True)
 
 
 def _values(metrics: dict, prefix: str) -> dict:
