@@ -176,7 +176,7 @@ def test_depth_table_renders_rows_from_two_runs(train_tiny, tmp_path, capsys):
     assert table["rows"][2]["abs_rel"] == metrics["test/abs_rel"]
     per_water = table["rows"][2]["per_water"]                  # and each water type's own figures
     assert per_water and all(per_water[w]["a1"] == metrics[f"test/water/{w}/a1"] for w in per_water)
-    assert "Per water type:" in md and f"{next(iter(per_water))} (" in md
+    assert "Per water type (test frames: " in md and f"| {next(iter(per_water))} ARD | RMSE | δ1 |" in md
     assert "GeoNet" in capsys.readouterr().out
     _, odometry = train_tiny("geonet_odometry")                # the navigation-pose variant: its own rows
     assert main([str(odometry), "--out", str(out)]) == 0

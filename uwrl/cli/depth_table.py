@@ -145,8 +145,9 @@ def _per_water_markdown(rows: list[dict]) -> list[str]:
     if not waters:
         return []
     images = {w: next(r["per_water"][w]["images"] for r in rows if w in r.get("per_water", {})) for w in waters}
-    head = " | ".join(f"{w} ({images[w]} frames) {c}" for w in waters for _, c in PER_WATER)
-    out = ["", "Per water type:", "", f"| Method | Scaling | {head} |", "|---|---|" + "---:|" * (len(waters) * len(PER_WATER))]
+    head = " | ".join(f"{w} {c}" if i == 0 else c for w in waters for i, (_, c) in enumerate(PER_WATER))
+    out = ["", "Per water type (test frames: " + ", ".join(f"{w} {images[w]}" for w in waters) + "):", "",
+           f"| Method | Scaling | {head} |", "|---|---|" + "---:|" * (len(waters) * len(PER_WATER))]
     for r in rows:
         pw = r.get("per_water", {})
         cells = [f"{pw[w][k]:.3f}" if w in pw else "–" for w in waters for k, _ in PER_WATER]
