@@ -96,6 +96,9 @@ def test_make_eval_of_a_perception_run_scores_its_model_again(train_tiny):
     assert json.loads((run_dir / "eval" / "metrics.json").read_text())["test/a1"] == again["test/a1"]
     with pytest.raises(ValueError, match="perception run"):
         evaluate_run(run_dir, perception="geonet")
+    val = evaluate_run(run_dir, split="val")                  # another split: its own folder, eval/ kept
+    assert "val/abs_rel" in val and (run_dir / "eval_split-val" / "metrics.json").is_file()
+    assert "test/a1" in json.loads((run_dir / "eval" / "metrics.json").read_text())
     from uwrl.cli.depth_table import rows_of
 
     again_file = run_dir / "eval" / "metrics.json"            # the depth table takes the newer scoring

@@ -78,7 +78,7 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     if cfg.trainer.name == "perception":
         torch.set_num_threads(cfg.threads or 1)
         cfg = with_changes(cfg, changes + [f"trainer.split={split}"])
-        return _evaluate_perception(cfg, run_dir, perception, changes)
+        return _evaluate_perception(cfg, run_dir, perception, changes + ([f"split={split}"] if split != "test" else []))
     if perception:
         cfg = with_perception(cfg, perception, checkpoint, cfg.algo.get("obs_key"))
     if changes:                      # after the perception swap, so perception.* can be changed too
@@ -115,7 +115,8 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
 
 
 def _evaluate_perception(cfg, run_dir: Path, perception: str | None, changes: list[str]) -> dict:
-    """A perception run: its model.pt scored on the test split again, into ``<run dir>/eval/``."""
+    """A perception run: its model.pt scored on the test split again, into ``<run dir>/eval/``
+    (``eval_split-val/`` for the validation split: the depth table reads ``eval/`` as the newer test figures)."""
     from uwrl.train.perception import evaluate_perception_run
     from uwrl.train.run import print_table
 
@@ -124,7 +125,7 @@ def _evaluate_perception(cfg, run_dir: Path, perception: str | None, changes: li
                          f"(fix: drop --perception, or RUN=<a d3qn run>)")
     out_dir = run_dir / eval_dir_name(None, changes)
     out_dir.mkdir(exist_ok=True)
-    metrics, settings = evaluate_perception_run(cfg, run_dir, out_dir)
+    metrics, settings = evaluate_perception_run(cfg, run_dir)
     if changes:
         metrics["eval/changes"] = " ".join(changes)
     (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))

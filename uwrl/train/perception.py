@@ -438,7 +438,7 @@ def _record_examples(run: Run, model, ds, camera: dict, scale: float | None, n: 
     run.record_frames("eval", frames, images, values, {"examples": "perception", "split": str(ds.split)})
 
 
-def evaluate_perception_run(cfg, run_dir: Path, out_dir: Path) -> tuple[dict, dict]:
+def evaluate_perception_run(cfg, run_dir: Path) -> tuple[dict, dict]:
     """``make eval RUN=<perception run>``: score the run's ``model.pt`` (its fixed scale as saved) on
     ``trainer.split`` again, e.g. after uwrl gained a metric; returns (metrics, settings)."""
     from uwrl.data.record import ensure_dataset
