@@ -61,6 +61,16 @@ def eval_dir_name(perception: str | None, changes: list[str]) -> str:
     return f"{name}_{tag}" if tag else name
 
 
+def write_results(out_dir: Path, metrics: dict, settings: dict, changes: list[str]) -> None:
+    """``metrics.json`` (with the settings as ``task``) and ``table.md`` of one evaluation."""
+    if changes:
+        metrics["eval/changes"] = " ".join(changes)
+    (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))
+    lines = ["| metric | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in metrics.items()]
+    lines.append("\ntask: " + ", ".join(f"{k}={v}" for k, v in settings.items()))
+    (out_dir / "table.md").write_text("\n".join(lines) + "\n")
+
+
 def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test", perception: str | None = None,
                  checkpoint: str = "latest", changes: list[str] | None = None) -> dict:
     import torch
@@ -103,12 +113,7 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
         metrics["eval/perception"] = f"{perception}{variant} ({cfg.perception.checkpoint})"
         if poses:
             metrics["eval/perception_pose_source"] = poses      # geonet: posenet | odometry (geonet_odometry)
-    if changes:
-        metrics["eval/changes"] = " ".join(changes)
-    (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))
-    lines = ["| metric | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in metrics.items()]
-    lines.append("\ntask: " + ", ".join(f"{k}={v}" for k, v in settings.items()))
-    (out_dir / "table.md").write_text("\n".join(lines) + "\n")
+    write_results(out_dir, metrics, settings, changes)
     print_table(f"{cfg.exp_name}: {n} {split} episodes without exploration of {run_dir}", metrics, settings)
     print(f"written: {out_dir / 'metrics.json'}, {out_dir / 'table.md'}, {out_dir / 'run.mcap'}")
     return metrics
@@ -126,11 +131,7 @@ def _evaluate_perception(cfg, run_dir: Path, perception: str | None, changes: li
     out_dir = run_dir / eval_dir_name(None, changes)
     out_dir.mkdir(exist_ok=True)
     metrics, settings = evaluate_perception_run(cfg, run_dir)
-    if changes:
-        metrics["eval/changes"] = " ".join(changes)
-    (out_dir / "metrics.json").write_text(json.dumps({**metrics, "task": settings}, indent=2))
-    lines = ["| metric | value |", "|---|---|"] + [f"| {k} | {v} |" for k, v in metrics.items()]
-    (out_dir / "table.md").write_text("\n".join(lines) + "\n")
+    write_results(out_dir, metrics, settings, changes)
     print_table(f"{cfg.exp_name}: {run_dir / 'model.pt'} on the {cfg.trainer.split} split of {cfg.dataset.name}", metrics, settings)
     print(f"written: {out_dir / 'metrics.json'}, {out_dir / 'table.md'}")
     return metrics

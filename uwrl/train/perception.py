@@ -192,6 +192,11 @@ def train_scale_factor(predict: Callable[[Tensor], Tensor], ds, indices: Sequenc
     return fixed_scale(ev.ratios), ev.ratios
 
 
+def dataset_hash_of(root) -> str:
+    """A recorded dataset's identity: its manifest's config hash (12 characters)."""
+    return str(json.loads((Path(root) / "manifest.json").read_text()).get("config_hash", ""))[:12]
+
+
 def _depth_row(prefix: str, r: dict) -> dict[str, Any]:
     return {f"{prefix}/{k}": r[k] for k in DEPTH_METRICS}
 
@@ -245,8 +250,7 @@ def train_perception(cfg, run: Run, resume_state: dict | None = None) -> dict:
         monocular = bool(cls.monocular)
         kind = cls.output_kind
         val_ds = McapDataset(root, "val", "frame")
-        manifest = json.loads((Path(root) / "manifest.json").read_text())
-        dataset_hash = str(manifest.get("config_hash", ""))[:12]
+        dataset_hash = dataset_hash_of(root)
         describe = {"dataset": D.name, "image": f"{hw[1]}x{hw[0]}", "model": name, "steps": total, "batch_size": bs,
                     "lr": lr, "epochs": round(total * bs / len(train_ds), 2),
                     "bf16": bool(T.bf16), **({"depth_range_m": f"({min_depth:g}, {max_depth:g})"} if kind == "depth" else {})}
@@ -367,8 +371,9 @@ def score_split(cfg, model, name: str, root, dataset_hash: str, camera: dict, sc
             final[f"{split}/median_ratio_std"] = r["ratio_std_over_median"]
             final.update(_depth_row(f"{split}/fixed_scale", evs[1].result()))
         for w in evs[0].groups:     # the water decides how far anything can be seen: one row per water type
-            final.update(_depth_row(f"{split}/water/{w}", evs[0].result(group=w)))
-            final[f"{split}/water/{w}/images"] = evs[0].result(group=w)["images"]
+            rw = evs[0].result(group=w)
+            final.update(_depth_row(f"{split}/water/{w}", rw))
+            final[f"{split}/water/{w}/images"] = rw["images"]
             if cls.monocular:
                 final.update(_depth_row(f"{split}/fixed_scale/water/{w}", evs[1].result(group=w)))
         final[f"{split}/images"] = r["images"]
@@ -448,8 +453,7 @@ def evaluate_perception_run(cfg, run_dir: Path) -> tuple[dict, dict]:
     ck = load_checkpoint(run_dir / "model.pt", name)
     model = model_from_checkpoint(ck)
     root = ensure_dataset(cfg, progress=bool(cfg.logger.progress))
-    manifest = json.loads((Path(root) / "manifest.json").read_text())
-    dataset_hash = str(manifest.get("config_hash", ""))[:12]
+    dataset_hash = dataset_hash_of(root)
     trained_on = (ck.get("extra") or {}).get("dataset_hash", dataset_hash)
     if dataset_hash != trained_on:
         raise ValueError(f"{run_dir}: data/{cfg.dataset.name} was recorded with another config ({dataset_hash}) than the "
