@@ -321,7 +321,9 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
     """Closed-loop control rate of one vehicle (batch 1) per pipeline on the whole machine: camera
     render, perception (the latest trained checkpoint, or seed-0 weights of the same architecture
     when none is trained: the rate does not depend on the weights), the policy's decision and the
-    step. The GeoNet pipeline also with bfloat16 autocast + channels-last perception."""
+    step. The GeoNet pipeline also with bfloat16 autocast + channels-last perception. ``steps_per_s``
+    is the control rate (episode resets, which build a new scene, timed apart);
+    ``steps_per_s_with_resets`` counts them in."""
 
     import torch
     from hydra import compose, initialize_config_dir
@@ -332,7 +334,7 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
     from uwrl.perception.checkpoint import latest_checkpoint, save_checkpoint
     from uwrl.perception.models import MODELS
 
-    torch.set_num_threads(_threads())
+    torch.set_num_threads(os.cpu_count() or 1)   # the whole machine
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for exp, pipeline in CLOSED_LOOP:
@@ -362,20 +364,34 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
                 obs = perceive(core.reset())
                 discrete = hasattr(core.action_space, "n")
 
+                resets, t_reset = 0, 0.0
+
                 def step():
-                    nonlocal obs
+                    nonlocal obs, resets, t_reset
                     a = algo.act_greedy({k: torch.as_tensor(v) for k, v in obs.items()})[0].numpy()
                     o, _, term, trunc, _ = core.step(a.astype(np.int64) if discrete else a)
-                    obs = perceive(core.reset() if (term | trunc).any() else o)
+                    if (term | trunc).any():   # a new scene is built: not part of a control step
+                        t0 = time.perf_counter()
+                        o = core.reset()
+                        t_reset += time.perf_counter() - t0
+                        resets += 1
+                    obs = perceive(o)
 
-                hz = _rate(step, 1, min_s)
+                step()   # warm-up
+                resets, t_reset, n, t_start = 0, 0.0, 0, time.perf_counter()
+                while time.perf_counter() - t_start < min_s or n < 5:
+                    step()
+                    n += 1
+                elapsed = time.perf_counter() - t_start
                 core.close()
                 if name != "none" and cfg.perception.observe.bf16 and not extra:
                     label = "bf16 + channels-last" if cfg.perception.observe.channels_last else "bf16"
-                rows.append({"bench": f"closed loop {exp} ({label})", "steps_per_s": hz, "pipeline": pipeline,
+                rows.append({"bench": f"closed loop {exp} ({label})", "steps_per_s": n / (elapsed - t_reset),
+                             "steps_per_s_with_resets": n / elapsed, "episode_resets": resets, "steps": n,
+                             "pipeline": pipeline,
                              "perception_checkpoint": str(ck) if trained else "untrained weights (speed only)",
                              "settings": f"1 vehicle, {core.describe()['camera']}, control {cfg.sim.control_hz} Hz "
-                                         f"in sim time; threads {_threads()}"})
+                                         f"in sim time; torch threads {torch.get_num_threads()}"})
     return rows
 
 
@@ -419,7 +435,9 @@ def main(argv=None) -> int:
         ratio = next((r[k] for k in ("ratio_to_one_by_one", "ratio_to_sb3", "ratio_to_bare_render", "scaling_to_1",
                                           "ratio_to_fp32") if k in r), None)
         rate = r.get("frames_per_s", r.get("steps_per_s"))
-        print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {rate:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}")
+        extra = (f"  ({r['steps_per_s_with_resets']:.0f}/s with its {r['episode_resets']} episode resets)"
+                 if "steps_per_s_with_resets" in r else "")
+        print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {rate:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}{extra}")
     print(f"written: {a.out}")
     return 0
 
