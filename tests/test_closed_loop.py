@@ -286,6 +286,19 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
                                                       "eval/perception_pose_source": "odometry"}))
     labels = [r["label"] for r in build_table(tmp_path)["rows"]]
     assert "d3qn (a) evaluated on GeoNet-with-navigation-poses depth" in labels
+    # a d3qn (b) training run: its config names the checkpoint, whose settings say where the poses came from
+    from uwrl.perception.checkpoint import save_checkpoint
+    from uwrl.perception.models.geonet import GeoNet
+    from uwrl.perception.models.settings import GeoNetSettings
+
+    b = _fake_run(tmp_path, "d3qn_monodepth", "2026-01-01_00-00-00", 4.0, task, frames=100)
+    for poses in ("posenet", "odometry"):
+        ck = save_checkpoint(tmp_path / f"{poses}.pt", GeoNet(GeoNetSettings(height=64, width=64, pose_source=poses)),
+                             scale_factor=1.0)
+        (b / "config.yaml").write_text(f"perception:\n  name: geonet\n  checkpoint: {ck}\n")
+        labels = [r["label"] for r in build_table(tmp_path)["rows"]]
+        assert ("d3qn (b) GeoNet-with-navigation-poses depth (seed 000)" in labels) == (poses == "odometry")
+        assert ("d3qn (b) GeoNet depth (seed 000)" in labels) == (poses == "posenet")
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
     with pytest.raises(ValueError, match="max_steps"):
         build_table(tmp_path)

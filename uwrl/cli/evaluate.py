@@ -106,13 +106,9 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     settings = make_core(cfg, 1, seed=0).describe()
     metrics.update({"eval/split": split, "eval/episodes": n, "checkpoint_frames": int(state["frames"])})
     if perception:
-        from uwrl.perception.checkpoint import load_checkpoint
+        from uwrl.perception.checkpoint import provenance
 
-        poses = load_checkpoint(cfg.perception.checkpoint, perception).get("settings", {}).get("pose_source")
-        variant = " with navigation poses" if poses == "odometry" else ""
-        metrics["eval/perception"] = f"{perception}{variant} ({cfg.perception.checkpoint})"
-        if poses:
-            metrics["eval/perception_pose_source"] = poses      # geonet: posenet | odometry (geonet_odometry)
+        metrics.update(provenance(perception, cfg.perception.checkpoint))
     write_results(out_dir, metrics, settings, changes)
     print_table(f"{cfg.exp_name}: {n} {split} episodes without exploration of {run_dir}", metrics, settings)
     print(f"written: {out_dir / 'metrics.json'}, {out_dir / 'table.md'}, {out_dir / 'run.mcap'}")

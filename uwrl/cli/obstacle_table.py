@@ -50,6 +50,21 @@ def latest_run(outputs: Path, exp: str) -> Path | None:
     return done[-1] if done else None
 
 
+def _pose_source(run: Path, sub: str, m: dict) -> str | None:
+    """GeoNet's pose source for the depth a row's policy saw: ``make eval --perception`` records it; a
+    training run (``sub`` "") names its checkpoint in its config."""
+    if "eval/perception_pose_source" in m or sub or not (run / "config.yaml").is_file():
+        return m.get("eval/perception_pose_source")
+    from omegaconf import OmegaConf
+
+    from uwrl.perception.checkpoint import provenance
+
+    p = OmegaConf.load(run / "config.yaml").get("perception", {})
+    if p.get("name") != "geonet" or not p.get("checkpoint"):
+        return None
+    return provenance("geonet", p["checkpoint"]).get("eval/perception_pose_source")
+
+
 def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> dict | None:
     subs = (subs,) if isinstance(subs, str) else subs
     sub = next((d for d in subs if (run / d / "metrics.json").is_file()), None)   # "": the run itself
@@ -63,7 +78,7 @@ def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> d
     textured = bool(scene.get("texture", False))
     if task.get("scene") is not None:
         task["scene"] = {k: v for k, v in scene.items() if k not in APPEARANCE}
-    if m.get("eval/perception_pose_source") == "odometry":
+    if _pose_source(run, sub, m) == "odometry":
         label = label.replace("GeoNet depth", "GeoNet-with-navigation-poses depth")   # geonet_odometry's model
     row = {"label": label, "pipeline": pipeline + (", textured scenes" if textured else ""),
            "run": str(run / sub), "textured": textured,

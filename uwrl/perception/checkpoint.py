@@ -29,7 +29,7 @@ from uwrl.perception.models import MODELS
 from uwrl.perception.models.base import PerceptionNet
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "TRAIN_EXPERIMENT", "CheckpointError", "checkpoint_payload",
-           "save_checkpoint", "load_checkpoint", "model_from_checkpoint", "latest_checkpoint"]
+           "save_checkpoint", "load_checkpoint", "model_from_checkpoint", "latest_checkpoint", "provenance"]
 
 FORMAT = "uwrl-perception"
 FORMAT_VERSION = 1
@@ -134,6 +134,17 @@ def load_checkpoint(path: Optional[str | os.PathLike], expect: Optional[str] = N
                               f"(fix: save it with camera={{...}}, or {_fix(expect)[5:]})")
     ck["path"] = str(p)
     return ck
+
+
+def provenance(name: str, path: str | os.PathLike) -> dict[str, str]:
+    """What a policy's perception was, for its metrics: ``eval/perception`` (model, variant, file) and,
+    for GeoNet, ``eval/perception_pose_source`` (posenet: seed 000's; odometry: geonet_odometry's)."""
+    poses = load_checkpoint(path, name).get("settings", {}).get("pose_source")
+    variant = " with navigation poses" if poses == "odometry" else ""
+    out = {"eval/perception": f"{name}{variant} ({path})"}
+    if poses:
+        out["eval/perception_pose_source"] = poses
+    return out
 
 
 def model_from_checkpoint(ck: dict[str, Any] | str | os.PathLike, expect: Optional[str] = None) -> PerceptionNet:
