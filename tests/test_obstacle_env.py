@@ -425,3 +425,21 @@ def test_evaluated_episode_records_scene_camera_and_path_and_replays(tmp_path):
     counts = write_episode_rrd(tmp_path / "run" / "run.mcap", e["episode"], tmp_path / "replay.rrd")
     assert counts["/world/auv/scene"] == 1 and counts["/world/auv/camera"] == t + 1
     assert counts["/world/auv/position/path"] == t + 1
+
+
+def test_progress_reward_pays_the_metres_made_good_and_nothing_for_circling():
+    """reward=progress (beyond the seed): the rewards of a straight run sum to its distance made good;
+    circling, which the seed's v cos(omega) dT pays at 0.4 cos(pi/3) per second, earns ~0 over a full turn."""
+    scene = SceneConfig(**EMPTY)
+    straight = core_for(1, scene=scene, reward="progress")
+    straight.reset()
+    total = sum(float(straight.step(np.array([STRAIGHT_FAST]))[1][0]) for _ in range(40))
+    assert total == pytest.approx(float(straight.made_good[0]), abs=1e-5) and total > 1.0
+    circle, seed = (core_for(1, scene=scene, reward=r) for r in ("progress", "seed"))
+    circle.reset(), seed.reset()
+    turn = int(round(2 * math.pi / (math.pi / 3) * 10))            # one full turn at pi/3 rad/s, 10 Hz
+    paid = [sum(float(c.step(np.array([CIRCLE]))[1][0]) for _ in range(turn)) for c in (circle, seed)]
+    assert abs(paid[0]) < 0.3 * paid[1] and paid[1] > 0.5
+    assert "made good" in straight.describe()["reward"]
+    with pytest.raises(ValueError, match="reward"):
+        ObstacleSettings(reward="distance")

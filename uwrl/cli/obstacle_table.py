@@ -30,6 +30,8 @@ from uwrl.cli.evaluate import eval_dir_name
 # (experiment, evaluation dirs inside its run (the first present), row label, pipeline)
 _ON_GEONET = (eval_dir_name("geonet", ["sim.scene.texture=true"]), eval_dir_name("geonet", []))
 ROWS = (("d3qn_simdepth", "", "d3qn (a) simulator depth", "sim depth -> CtrlNet"),
+        ("d3qn_simdepth_progress", "", "d3qn (a), progress reward (beyond the seed; return in m)",
+         "sim depth -> CtrlNet"),
         ("d3qn_monodepth", "", "d3qn (b) GeoNet depth (seed 000)", "RGB -> GeoNet -> CtrlNet"),
         ("d3qn_simdepth", _ON_GEONET, "d3qn (a) evaluated on GeoNet depth", "RGB -> GeoNet -> CtrlNet(a)"),
         ("d3qn_rgb", "", "d3qn (c) raw RGB (ablation)", "RGB -> CtrlNet"),

@@ -20,7 +20,8 @@ Actions (both go through :class:`uwrl.control.VelocityController` to the thruste
 
 Reward (seed 000): ``v cos(omega) dT`` per step, dT the control period. ``reward_velocity``
 picks v and omega: ``measured`` (default) = the vehicle's body surge speed u and yaw rate r at
-the end of the step; ``commanded`` = the commanded surge speed and yaw rate. A collision (the
+the end of the step; ``commanded`` = the commanded surge speed and yaw rate. ``reward=progress``
+(beyond the seed) pays the step's displacement along north instead, so circling earns ~0. A collision (the
 sim's ``collisions()``, the seafloor included) replaces the step's reward by
 ``collision_penalty`` (-5) and ends the episode; leaving the depth band by more than
 ``band_tolerance`` or the field's footprint (east beyond +-width/2, north behind -length/2)
@@ -107,6 +108,7 @@ class ObstacleSettings:
     collision_penalty: float = -5.0       # reward of a colliding step (the seed's -5); the episode ends
     escape_penalty: float = -5.0          # reward when the vehicle leaves the band or the field
     reward_velocity: str = "measured"     # measured (body u, r after the step) | commanded
+    reward: str = "seed"                  # seed: v cos(omega) dT | progress: metres made good north in the step
     success_distance: Optional[float] = None  # m made good along north; None = to the field's north edge
     controller: ControllerGains = field(default_factory=ControllerGains)
 
@@ -120,7 +122,8 @@ class ObstacleSettings:
             raise _err(f"max_steps must be an integer >= 1 (got {self.max_steps!r}) (fix: e.g. max_steps=1000)")
         self.max_steps = int(self.max_steps)
         for key, allowed in (("action_mode", ("discrete", "continuous")), ("observation", ("rgb", "depth", "both")),
-                             ("rgb_source", ("underwater", "clean")), ("reward_velocity", ("measured", "commanded"))):
+                             ("rgb_source", ("underwater", "clean")), ("reward_velocity", ("measured", "commanded")),
+                             ("reward", ("seed", "progress"))):
             if getattr(self, key) not in allowed:
                 raise _err(f"{key} must be one of {', '.join(allowed)} (got {getattr(self, key)!r}) (fix: {key}={allowed[0]})")
         for key in ("linear_speeds", "angular_rates"):
@@ -418,11 +421,14 @@ class ObstacleBatch:
         self.steps += 1
         self.path_length += np.hypot(*(self.pos[:, :2] - prev[:, :2]).T)
         self.made_good = self.pos[:, 0] - self.start[:, 0]
-        if s.reward_velocity == "measured":
-            v, w = self.nu[:, 0], self.nu[:, 5]
+        if s.reward == "progress":          # beyond the seed: circling earns nothing, crossing earns the metres
+            reward = self.pos[:, 0] - prev[:, 0]
         else:
-            v, w = surge, yaw
-        reward = v * np.cos(w) * dt
+            if s.reward_velocity == "measured":
+                v, w = self.nu[:, 0], self.nu[:, 5]
+            else:
+                v, w = surge, yaw
+            reward = v * np.cos(w) * dt
         z = self.pos[:, 2]
         escape = ((z < sc.z_min - s.band_tolerance) | (z > sc.z_max + s.band_tolerance)
                   | (np.abs(self.pos[:, 1]) > sc.width / 2) | (self.pos[:, 0] < -sc.length / 2)) & ~collision
@@ -478,7 +484,8 @@ class ObstacleBatch:
                         f"{[round(w, 4) for w in s.angular_rates]} rad/s at the held depth") if s.action_mode == "discrete"
                        else (f"continuous [-1, 1]^3 x (surge {s.max_surge} m/s, yaw rate {s.max_yaw_rate:.4g} rad/s, "
                              f"heave rate {s.max_heave_rate} m/s)"),
-            "reward": f"v cos(omega) dT ({s.reward_velocity} v, omega), {s.collision_penalty} and the end on collision",
+            "reward": (f"v cos(omega) dT ({s.reward_velocity} v, omega)" if s.reward == "seed"
+                       else "metres made good north in the step") + f", {s.collision_penalty} and the end on collision",
             "progress": "distance made good = displacement along world north (the field's axis) from the start, "
                         "not path length",
             "success": f"made good {self.success_distance:g} m (the field's north edge is {self.far_edge:g} m away) "
