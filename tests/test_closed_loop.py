@@ -297,8 +297,13 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
                              scale_factor=1.0)
         (b / "config.yaml").write_text(f"perception:\n  name: geonet\n  checkpoint: {ck}\n")
         labels = [r["label"] for r in build_table(tmp_path)["rows"]]
-        assert ("d3qn (b) GeoNet-with-navigation-poses depth (seed 000)" in labels) == (poses == "odometry")
+        assert ("d3qn (b) GeoNet-with-navigation-poses depth (beyond seed 000)" in labels) == (poses == "odometry")
         assert ("d3qn (b) GeoNet depth (seed 000)" in labels) == (poses == "posenet")
+    # a newer (a) run without the GeoNet evaluation: the (a) row takes it, the evaluation row keeps the older run
+    _fake_run(tmp_path, "d3qn_simdepth", "2026-01-03_00-00-00", 12.0, task, frames=100)
+    by = {r["label"]: r for r in build_table(tmp_path)["rows"]}
+    assert by["d3qn (a) simulator depth"]["distance_made_good"] == 12.0
+    assert by["d3qn (a) evaluated on GeoNet-with-navigation-poses depth"]["distance_made_good"] == 7.0
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
     with pytest.raises(ValueError, match="max_steps"):
         build_table(tmp_path)

@@ -2,7 +2,7 @@
 
     python -m uwrl.cli.obstacle_table [--outputs outputs] [--out outputs/obstacle_table]
 
-Rows: the latest finished run (one with ``metrics.json``) of each obstacle experiment under
+Rows: the latest finished run (one with ``metrics.json``, or the evaluation the row reads) of each obstacle experiment under
 ``--outputs`` — the d3qn variants (CtrlNet on simulator depth, on GeoNet depth, on raw RGB),
 the d3qn-on-simulator-depth policy evaluated on GeoNet depth (``make eval RUN=<its run>
 ARGS="--perception geonet --set sim.scene.texture=true"``, read from
@@ -47,8 +47,10 @@ SAME_TASK = ("control_hz", "physics_hz", "max_steps", "scene", "camera", "water"
 APPEARANCE = ("texture", "texture_tile", "texture_margin")   # scene keys that change no geometry
 
 
-def latest_run(outputs: Path, exp: str) -> Path | None:
-    done = sorted(p.parent for p in (outputs / exp).glob("*/metrics.json"))
+def latest_run(outputs: Path, exp: str, subs: str | tuple[str, ...] = "") -> Path | None:
+    """The newest run of ``exp`` that holds one of the evaluations ``subs`` ("": its own final one)."""
+    subs = (subs,) if isinstance(subs, str) else subs
+    done = sorted(p for p in (outputs / exp).glob("*") if any((p / d / "metrics.json").is_file() for d in subs))
     return done[-1] if done else None
 
 
@@ -80,8 +82,9 @@ def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> d
     textured = bool(scene.get("texture", False))
     if task.get("scene") is not None:
         task["scene"] = {k: v for k, v in scene.items() if k not in APPEARANCE}
-    if _pose_source(run, sub, m) == "odometry":
-        label = label.replace("GeoNet depth", "GeoNet-with-navigation-poses depth")   # geonet_odometry's model
+    if _pose_source(run, sub, m) == "odometry":   # geonet_odometry's model
+        label = label.replace("GeoNet depth (seed 000)", "GeoNet depth (beyond seed 000)").replace(
+            "GeoNet depth", "GeoNet-with-navigation-poses depth")
     row = {"label": label, "pipeline": pipeline + (", textured scenes" if textured else ""),
            "run": str(run / sub), "textured": textured,
            "episodes": m.get("eval/episodes"),
@@ -98,7 +101,7 @@ def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> d
 def build_table(outputs: Path) -> dict:
     rows = []
     for exp, sub, label, pipeline in ROWS:
-        run = latest_run(outputs, exp)
+        run = latest_run(outputs, exp, sub)
         if run is not None:
             r = _row(run, sub, label, pipeline)
             if r is not None:
