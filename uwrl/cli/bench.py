@@ -39,13 +39,20 @@ def machine() -> dict:
             "load_avg_1_5_15min": [round(x, 2) for x in os.getloadavg()]}
 
 
-def _rate(step, frames_per_call: int, min_s: float) -> float:
-    step()   # warm-up
+def _timed(step, min_s: float, warm_up: bool = True) -> tuple[int, float]:
+    """One warm-up call, then calls for at least ``min_s`` s (and 5 calls): (calls, seconds)."""
+    if warm_up:
+        step()
     n, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < min_s or n < 5:
         step()
         n += 1
-    return n * frames_per_call / (time.perf_counter() - t0)
+    return n, time.perf_counter() - t0
+
+
+def _rate(step, frames_per_call: int, min_s: float) -> float:
+    n, seconds = _timed(step, min_s)
+    return n * frames_per_call / seconds
 
 
 def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
@@ -377,12 +384,9 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
                         resets += 1
                     obs = perceive(o)
 
-                step()   # warm-up
-                resets, t_reset, n, t_start = 0, 0.0, 0, time.perf_counter()
-                while time.perf_counter() - t_start < min_s or n < 5:
-                    step()
-                    n += 1
-                elapsed = time.perf_counter() - t_start
+                step()   # warm-up here, so that a reset in it is not counted below
+                resets, t_reset = 0, 0.0    # what step() counts from here on
+                n, elapsed = _timed(step, min_s, warm_up=False)
                 core.close()
                 if name != "none" and cfg.perception.observe.bf16 and not extra:
                     label = "bf16 + channels-last" if cfg.perception.observe.channels_last else "bf16"

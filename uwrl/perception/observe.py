@@ -48,7 +48,7 @@ class PerceptionObserver:
             self.model = copy.deepcopy(self.model).to(memory_format=torch.channels_last)
         self.in_key = in_key
         self.out_key = out_key or model.output_kind
-        self.batch_size, self.bf16, self.channels_last = max(1, int(batch_size)), bool(bf16), bool(channels_last)
+        self.batch_size, self.bf16 = max(1, int(batch_size)), bool(bf16)
         self.high = 1.0 if model.output_kind == "transmission" else float(max_depth)
 
     @torch.no_grad()
