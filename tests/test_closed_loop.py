@@ -130,7 +130,8 @@ def test_transform_gives_the_policy_scaled_predicted_depth_never_ground_truth(ge
 def test_gymnasium_wrapper_sees_the_same_map_as_the_transform(geonet_ckpt):
     import uwrl  # noqa: F401
     from uwrl.perception.builders import load_perception
-    from uwrl.perception.observe import PerceptionObserver, PerceptionWrapper
+    from uwrl.envs.perceived import PerceptionWrapper
+    from uwrl.perception.observe import PerceptionObserver
 
     env = gym.make("uwrl/UnderwaterObstacle-v0", observation="both", sim={"camera": {"width": 128, "height": 96}})
     obs_model = PerceptionObserver(load_perception("geonet", geonet_ckpt), out_key="depth")

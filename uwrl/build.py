@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 
+from uwrl.envs.perceived import PerceivedCore
 from uwrl.envs.torchrl_env import BatchedTorchEnv
 from uwrl.perception.builders import build_perception
 from uwrl.registry import ALGOS, SIMS, TASKS
@@ -36,12 +37,21 @@ def typed(node, group: str):
     return OmegaConf.to_object(node)
 
 
-def make_core(cfg, num_envs: int, seed: int):
-    """The batched task core (NumPy) for ``num_envs`` parallel episodes."""
+def make_sims(cfg, num_envs: int):
+    """The sims of ``cfg.sim`` through the sim registry: one per env when the task declares
+    ``sim_per_env`` (a PyBullet world each), else one shared by all envs."""
     sim_cfg = typed(cfg.sim, "sim")
-    sim = SIMS.get(cfg.sim.name)(sim_cfg)
+    build_sim = SIMS.get(cfg.sim.name)
+    if TASKS.entry(cfg.task.name).info.get("sim_per_env"):
+        return [build_sim(sim_cfg) for _ in range(num_envs)]
+    return build_sim(sim_cfg)
+
+
+def make_task_core(cfg, num_envs: int, seed: int):
+    """The batched task core (NumPy) for ``num_envs`` parallel episodes, without perception."""
+    sim_cfg = typed(cfg.sim, "sim")
     threads = getattr(sim_cfg, "render_threads", 0) or job_threads(cfg)
-    return TASKS.get(cfg.task.name)(typed(cfg.task, "task"), sim, num_envs, seed, threads)
+    return TASKS.get(cfg.task.name)(typed(cfg.task, "task"), make_sims(cfg, num_envs), num_envs, seed, threads)
 
 
 def make_observer(cfg, core):
@@ -60,16 +70,18 @@ def make_observer(cfg, core):
                               channels_last=o.channels_last, max_depth=float(getattr(camera, "far", 30.0)))
 
 
+def make_core(cfg, num_envs: int, seed: int):
+    """The one env builder: the task core on its sims, its observations through ``cfg.perception``
+    when one is set. Training (``make_env``, its TorchRL face), evaluation, the bench and the
+    Gymnasium faces all step what this builds."""
+    core = make_task_core(cfg, num_envs, seed)
+    observer = make_observer(cfg, core)
+    return core if observer is None else PerceivedCore(core, observer)
+
+
 def make_env(cfg, num_envs: int, seed: int):
-    """The one env factory: task core -> TorchRL face (-> perception transform, when set)."""
+    """The TorchRL face of :func:`make_core`, seeded."""
     env = BatchedTorchEnv(make_core(cfg, num_envs, seed))
-    observer = make_observer(cfg, env.core)
-    if observer is not None:
-        from torchrl.envs import TransformedEnv
-
-        from uwrl.perception.observe import PerceptionTransform
-
-        env = TransformedEnv(env, PerceptionTransform(observer))   # .core, .obs_key: the base env's
     env.set_seed(seed)
     return env
 

@@ -61,7 +61,6 @@ def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
     import gymnasium as gym
 
     import uwrl  # noqa: F401
-    from uwrl.envs.arm_reach import ArmReachBatch, ArmReachSettings
 
     threads = job_threads(0, who="bench")
     single = gym.make("uwrl/ArmReach-v0", variant="A")
@@ -77,7 +76,7 @@ def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
     rows = [{"bench": "arm env, Gymnasium one by one", "arms": 1, "frames_per_s": one_by_one,
              "settings": "uwrl/ArmReach-v0 variant A, 84x84x4 uint8, random actions"}]
     for n in sizes:
-        core = ArmReachBatch(n, ArmReachSettings(), seed=0, render_threads=threads)
+        core = bench_core(["sim=arm2d", "task=arm_reach", f"threads={threads}"], n)
         core.reset()
 
         def step(core=core, n=n):
@@ -94,13 +93,11 @@ def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
 
 def bench_waypoint(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
     """The state-only AUV waypoint core: many Girona 500s in one batched Fossen model (RK4)."""
-    from uwrl.envs.underwater_waypoint import WaypointBatch, WaypointSettings
-
     rng = np.random.default_rng(0)
-    s = WaypointSettings()
     rows = []
     for n in sizes:
-        core = WaypointBatch(n, s, seed=0)
+        core = bench_core(["sim=fossen", "task=underwater_waypoint"], n)
+        s = core.s
         core.reset()
 
         def step(core=core, n=n):
@@ -118,11 +115,20 @@ def bench_waypoint(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
 OPTICS_ON = {"forward_scatter": 0.3, "blur_sigma_px": 1.5, "noise_std": 0.02, "marine_snow": 40}
 
 
-def _obstacle_core(width: int, height: int, optics: dict | None = None, render: bool = True, seed: int = 0):
-    from uwrl.envs.underwater_obstacle import ObstacleBatch, ObstacleSettings
+def bench_core(overrides: list[str], num_envs: int = 1, seed: int = 0):
+    """A task core built as training builds it (``uwrl.build.make_core``), from config overrides."""
+    from uwrl.build import make_core
+    from uwrl.config import compose_config
 
-    sim = {"camera": {"width": width, "height": height, "segmentation": False}, "optics": optics or {}}
-    core = ObstacleBatch(1, ObstacleSettings(observation="rgb"), sim=sim, seed=seed, render=render)
+    return make_core(compose_config(overrides), num_envs, seed)
+
+
+def _obstacle_core(width: int, height: int, optics: dict | None = None, render: bool = True, seed: int = 0,
+                   observation: str = "rgb", extra: tuple[str, ...] = ()):
+    core = bench_core(["sim=underwater", "task=underwater_obstacle", f"task.observation={observation}",
+                       f"sim.camera.width={width}", f"sim.camera.height={height}", "sim.camera.segmentation=false",
+                       *(f"sim.optics.{k}={v}" for k, v in (optics or {}).items()), *extra], seed=seed)
+    core.render_enabled = bool(render)   # off: physics and control only (the no-camera row)
     core.reset()
     return core
 
@@ -216,12 +222,10 @@ def bench_obstacle(min_s: float = 3.0) -> list[dict]:
     """Obstacle env rows (DESIGN.md §6): steps/s without camera, with the camera at 416x128 and 84x84
     against the bare getCameraImage rate at that size (optics' blur, noise and snow off; then on),
     and 1 vs 2 parallel processes."""
-    from uwrl.envs.underwater_obstacle import ObstacleSettings
-
     rng = np.random.default_rng(0)
     rows = []
-    base = ObstacleSettings()
     core = _obstacle_core(416, 128, render=False)
+    base = core.s
     setting = (f"BlueROV2 Heavy, physics {core.cfg.physics_hz:g} Hz / control {core.cfg.control_hz:g} Hz, "
                f"{base.action_mode} actions (random), default scene, resets included")
     rows.append({"bench": "obstacle env, no camera", "steps_per_s": _rate(_obstacle_stepper(core, rng), 1, min_s),
@@ -262,7 +266,6 @@ def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
     poses near the start, heading +-0.5 rad, roll and pitch ~0.02 rad (what the task's vehicle shows)."""
     import pybullet as p
 
-    from uwrl.envs.underwater_obstacle import ObstacleBatch, ObstacleSettings
     from uwrl.sim.camera import Camera, CameraConfig
     from uwrl.sim.frames import euler_to_quat
     from uwrl.sim.raycast import RaycastGeometry, RaycastRenderer
@@ -304,10 +307,7 @@ def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
               for backend in ("numba", "numpy") for i, n in enumerate((1, batch)))]
     env_rates = {}
     for renderer in ("pybullet", "raycast"):
-        sim = {"camera": {"width": 416, "height": 128, "segmentation": False}, "scene": {"density": 10.0},
-               "renderer": renderer}
-        core = ObstacleBatch(1, ObstacleSettings(observation="depth"), sim=sim, seed=0)
-        core.reset()
+        core = _obstacle_core(416, 128, observation="depth", extra=("sim.scene.density=10.0", f"sim.renderer={renderer}"))
         env_rates[renderer] = _rate(_obstacle_stepper(core, rng), 1, min_s)
         core.close()
         rows.append({"bench": f"obstacle env, depth 416x128, renderer={renderer}", "steps_per_s": env_rates[renderer],
@@ -395,7 +395,7 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
     import torch
     from uwrl.config import compose_config
 
-    from uwrl.build import make_algo, make_core, make_env, make_observer
+    from uwrl.build import make_algo, make_core, make_env
     from uwrl.perception.checkpoint import latest_checkpoint, save_checkpoint
     from uwrl.perception.models import MODELS
 
@@ -422,9 +422,7 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
                 torch.manual_seed(0)
                 algo = make_algo(cfg, make_env(cfg, 1, seed=0))
                 core = make_core(cfg, 1, seed=0)
-                observer = make_observer(cfg, core)
-                perceive = observer if observer else (lambda o: o)
-                obs = perceive(core.reset())
+                obs = core.reset()
                 discrete = hasattr(core.action_space, "n")
 
                 resets, t_reset = 0, 0.0
@@ -438,7 +436,7 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
                         o = core.reset()
                         t_reset += time.perf_counter() - t0
                         resets += 1
-                    obs = perceive(o)
+                    obs = o
 
                 step()   # warm-up here, so that a reset in it is not counted below
                 resets, t_reset = 0, 0.0    # what step() counts from here on

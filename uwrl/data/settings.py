@@ -20,7 +20,6 @@ from typing import Any, Mapping
 __all__ = ["DatasetSettings", "WanderPolicyConfig", "SPLIT_NAMES", "settings_from"]
 
 SPLIT_NAMES = ("train", "val", "test")
-SIMULATORS = ("underwater",)             # backends with a camera the recorder drives so far
 IMAGE_ENCODINGS = ("png", "jpeg", "raw")
 DISTANCE_ENCODINGS = ("png16", "raw32")
 
@@ -83,7 +82,7 @@ class DatasetSettings:
     """One dataset preset. Sizes: scenes per split x ``sequences_per_scene`` x ``frames_per_sequence``."""
 
     name: str = "tiny"                    # the directory data/<name>/ (not part of the content)
-    simulator: str = "underwater"         # backend (sim=<name>) with a camera
+    simulator: str = "underwater"         # backend (sim=<name>) whose DATASETS entry records the scenes
     sim: dict[str, Any] = field(default_factory=dict)   # that backend's settings over its defaults
                                                         # (camera size / fov, scene, rates, optics, vehicle)
     water_types: list[str] = field(default_factory=lambda: ["coastal_1C"])   # conf/water/ presets, cycled
@@ -120,8 +119,8 @@ class DatasetSettings:
     def check(self) -> None:
         _need(isinstance(self.name, str) and re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", self.name or "") is not None,
               f"name must be a plain directory name (got {self.name!r}) (fix: letters, digits, _ . -)")
-        _need(self.simulator in SIMULATORS, f"simulator must be one of {', '.join(SIMULATORS)} (got {self.simulator!r}) "
-                                            f"(fix: simulator=underwater)")
+        _need(isinstance(self.simulator, str) and bool(self.simulator),
+              f"simulator must name a backend that records datasets (got {self.simulator!r}) (fix: simulator=underwater)")
         for k in ("train_scenes", "val_scenes", "test_scenes", "scene_offset", "seed"):
             v = getattr(self, k)
             _need(isinstance(v, int) and not isinstance(v, bool) and v >= 0, f"{k} must be an integer >= 0 (got {v!r})")

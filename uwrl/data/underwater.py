@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from uwrl.registry import DATASETS
+from uwrl.registry import DATASETS, SIMS
 
 from . import format as F
 from .format import DatasetError
@@ -118,14 +118,14 @@ def record_scene(settings: DatasetSettings, split: str, index: int, seed: int, p
     from uwrl.control.velocity import VelocityController
     from uwrl.recording.writer import RunRecorder
     from uwrl.sim.optics import load_water
-    from uwrl.sim.underwater import UnderwaterSim
+    from uwrl.sim import underwater as _declares_sim  # noqa: F401  (sim=underwater; a spawned worker has only this module)
 
     from .policy import WanderPolicy
 
     settings = settings_from(settings)
     cfg = settings.sim_config()
     cfg.seed = int(seed)
-    sim = UnderwaterSim(cfg)
+    sim = SIMS.get("underwater")(cfg)
     try:
         waters = [load_water(w) for w in settings.water_types]
         rig = StereoRig(sim, settings.baseline)

@@ -195,7 +195,13 @@ class QuadFlightBatch:
         if not isinstance(s, want):
             raise ValueError(f"{task}: settings of type {type(s).__name__}, expected {want.__name__} (fix: build it from "
                              f"{want.__name__})")
-        if isinstance(sim, QuadrotorSim):
+        given = list(sim) if isinstance(sim, (list, tuple)) else None   # one sim per env (uwrl.build.make_core)
+        if given is not None:
+            if len(given) != self.n or not all(isinstance(g, QuadrotorSim) for g in given):
+                raise ValueError(f"{task}: sim: a list of {self.n} QuadrotorSim (one per env) expected, got {len(given)} "
+                                 f"(fix: build them with uwrl.build.make_sims)")
+            first, cfg = given[0], given[0].cfg
+        elif isinstance(sim, QuadrotorSim):
             first, cfg = sim, sim.cfg
         elif sim is None or isinstance(sim, (QuadrotorConfig, Mapping)):
             first, cfg = None, QuadrotorConfig.from_mapping(sim)
@@ -206,8 +212,7 @@ class QuadFlightBatch:
             raise ValueError(f"{task}: policy_hz={s.policy_hz:g} does not divide the sim's control_hz={cfg.control_hz:g} "
                              f"(fix: task.policy_hz= a divisor, e.g. {cfg.control_hz / max(1, round(ratio)):g})")
         self.control_steps = int(round(ratio))
-        self.sims = [first if first is not None else QuadrotorSim(cfg)]
-        self.sims += [QuadrotorSim(cfg) for _ in range(self.n - 1)]
+        self.sims = given or [first if first is not None else QuadrotorSim(cfg)] + [QuadrotorSim(cfg) for _ in range(self.n - 1)]
         self.cfg = cfg
         sim0 = self.sims[0]
         self.airframe = sim0.airframe
@@ -615,20 +620,23 @@ def _settings(cls, task_cfg):
 
 
 def _check_sim(task: str, sim) -> None:
-    if not isinstance(sim, (QuadrotorSim, QuadrotorConfig, Mapping)):
-        what = "no sim" if sim is None else type(sim).__name__
+    first = sim[0] if isinstance(sim, (list, tuple)) and sim else sim
+    if not isinstance(first, (QuadrotorSim, QuadrotorConfig, Mapping)):
+        what = "no sim" if first is None else type(first).__name__
         raise ValueError(f"task={task} runs on sim=quadrotor, got {what} (fix: sim=quadrotor)")
 
 
-@TASKS.register("quad_waypoint", schema=QuadWaypointSettings)
+@TASKS.register("quad_waypoint", sim_per_env=True, schema=QuadWaypointSettings)
 def make_quad_waypoint(task_cfg, sim, num_envs: int, seed: int, threads: int = 1) -> QuadFlightBatch:
-    """``sim``: the :class:`QuadrotorSim` of ``sim=quadrotor`` (env 0). ``threads`` is unused."""
+    """``sim``: the ``num_envs`` :class:`QuadrotorSim` of ``sim=quadrotor`` (a list, one per env), or
+    one (env 0). ``threads`` is unused."""
     _check_sim("quad_waypoint", sim)
     return QuadFlightBatch("quad_waypoint", num_envs, _settings(QuadWaypointSettings, task_cfg), sim=sim, seed=seed)
 
 
-@TASKS.register("quad_obstacle", schema=QuadObstacleSettings)
+@TASKS.register("quad_obstacle", sim_per_env=True, schema=QuadObstacleSettings)
 def make_quad_obstacle(task_cfg, sim, num_envs: int, seed: int, threads: int = 1) -> QuadFlightBatch:
-    """``sim``: the :class:`QuadrotorSim` of ``sim=quadrotor`` (env 0). ``threads`` is unused."""
+    """``sim``: the ``num_envs`` :class:`QuadrotorSim` of ``sim=quadrotor`` (a list, one per env), or
+    one (env 0). ``threads`` is unused."""
     _check_sim("quad_obstacle", sim)
     return QuadFlightBatch("quad_obstacle", num_envs, _settings(QuadObstacleSettings, task_cfg), sim=sim, seed=seed)

@@ -208,8 +208,9 @@ def scene_seed(seed: int, env: int, episode: int, n: int) -> int:
 class ObstacleBatch:
     """``n`` obstacle-field episodes, one :class:`UnderwaterSim` each (the task core).
 
-    ``sim``: an :class:`UnderwaterSim` (used as env 0; the others are built from its config), an
-    :class:`UnderwaterConfig` / mapping, or None (defaults). ``render=False`` skips the camera
+    ``sim``: one :class:`UnderwaterSim` per env (a list, as ``uwrl.build.make_core`` builds them
+    through the sim registry); for direct use also one sim (env 0; the others are built from its
+    config), an :class:`UnderwaterConfig` / mapping, or None (defaults). ``render=False`` skips the camera
     (observations keep their reset values): only for benchmarks of physics and control.
     """
 
@@ -223,7 +224,13 @@ class ObstacleBatch:
             raise _err(f"num_envs must be >= 1 (got {num_envs}) (fix: num_envs=1 or more)")
         _split_of(int(seed))
         self.s = s = settings or ObstacleSettings()
-        if isinstance(sim, UnderwaterSim):
+        given = list(sim) if isinstance(sim, (list, tuple)) else None   # one sim per env (uwrl.build.make_core)
+        if given is not None:
+            if len(given) != self.n or not all(isinstance(g, UnderwaterSim) for g in given):
+                raise _err(f"sim: a list of {self.n} UnderwaterSim (one per env) expected, got {len(given)} "
+                           f"(fix: build them with uwrl.build.make_sims)")
+            first, cfg = given[0], given[0].cfg
+        elif isinstance(sim, UnderwaterSim):
             first, cfg = sim, sim.cfg
         else:
             cfg, first = UnderwaterConfig.from_mapping(sim), None
@@ -254,8 +261,7 @@ class ObstacleBatch:
         if self.success_distance > self.far_edge + 1e-9:
             raise _err(f"success_distance={self.success_distance} m is beyond the field's north edge, "
                        f"{self.far_edge:g} m from the start (fix: success_distance <= {self.far_edge:g} or null)")
-        self.sims = [first if first is not None else UnderwaterSim(cfg)]
-        self.sims += [UnderwaterSim(cfg) for _ in range(self.n - 1)]
+        self.sims = given or [first if first is not None else UnderwaterSim(cfg)] + [UnderwaterSim(cfg) for _ in range(self.n - 1)]
         self.cfg = cfg
         self.render_enabled = bool(render)
         sim0 = self.sims[0]
@@ -598,13 +604,14 @@ class UnderwaterObstacleEnv(gym.Env):
         self.core.close()
 
 
-@TASKS.register("underwater_obstacle", schema=ObstacleSettings)
+@TASKS.register("underwater_obstacle", schema=ObstacleSettings, sim_per_env=True)
 def make_underwater_obstacle(task_cfg, sim, num_envs: int, seed: int, threads: int = 1) -> ObstacleBatch:
     """``task_cfg``: any object with ObstacleSettings' fields as attributes (missing ones take the
-    defaults). ``sim``: the :class:`UnderwaterSim` of ``sim=underwater`` (env 0; the other
-    ``num_envs - 1`` are built from its config) or an UnderwaterConfig/mapping. ``threads`` is
-    unused (the sims render one after the other)."""
-    if not isinstance(sim, (UnderwaterSim, UnderwaterConfig, Mapping)):
+    defaults). ``sim``: the ``num_envs`` :class:`UnderwaterSim` of ``sim=underwater`` (a list, one
+    PyBullet world per env) or, for direct use, one (env 0) or an UnderwaterConfig/mapping.
+    ``threads`` is unused (the sims render one after the other)."""
+    if not isinstance(sim, (UnderwaterSim, UnderwaterConfig, Mapping)) and not (
+            isinstance(sim, (list, tuple)) and sim and isinstance(sim[0], UnderwaterSim)):
         what = "no sim (a state-only backend such as sim=fossen)" if sim is None else f"a {type(sim).__name__}"
         raise _err(f"the task needs the PyBullet camera sim, got {what} (fix: sim=underwater)")
     kw = {}

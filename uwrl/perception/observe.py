@@ -1,9 +1,9 @@
 """Perception in the observation path: a frozen model from its checkpoint runs on the camera
 images of every step, batched, and its map joins the observation.
 
-One :class:`PerceptionObserver` does the work; :class:`PerceptionTransform` (TorchRL, training)
-and :class:`PerceptionWrapper` (Gymnasium) are thin faces of it, and the evaluator calls it on
-the batched core's observations, so training, evaluation and a Gymnasium user see the same map.
+One :class:`PerceptionObserver` does the work; its env faces (``uwrl.envs.perceived``: a core
+that training, evaluation and the bench step, and a Gymnasium wrapper) only say where it runs, so
+training, evaluation and a Gymnasium user see the same map.
 
 The model reads ``in_key`` (uint8 RGB (B, 3, H, W)) and writes ``out_key`` (float32 (B, 1, h, w):
 metric depth in m — a monocular model's depth times the fixed scale factor of its checkpoint —
@@ -17,11 +17,7 @@ from __future__ import annotations
 import copy
 from contextlib import nullcontext
 
-import gymnasium as gym
-import numpy as np
 import torch
-from torchrl.data import Bounded, Composite
-from torchrl.envs import Transform
 
 from uwrl.perception.builders import PerceptionModel
 from uwrl.checks import require
@@ -49,7 +45,7 @@ class PerceptionInLoop:
     observe: ObserveConfig = field(default_factory=ObserveConfig)
 
 
-__all__ = ["PerceptionObserver", "PerceptionTransform", "PerceptionWrapper", "gt_key"]
+__all__ = ["PerceptionObserver", "gt_key"]
 
 
 def gt_key(out_key: str) -> str:
@@ -101,60 +97,3 @@ class PerceptionObserver:
             out[gt_key(self.out_key)] = obs[self.out_key]
         out[self.out_key] = pred if isinstance(obs[self.in_key], torch.Tensor) else pred.numpy()
         return out
-
-
-class PerceptionTransform(Transform):
-    """TorchRL face of :class:`PerceptionObserver`: on reset and on every step, the model's map
-    from ``in_key`` is written to ``out_key`` of the observation."""
-
-    def __init__(self, observer: PerceptionObserver):
-        super().__init__(in_keys=[observer.in_key], out_keys=[observer.out_key])
-        self.observer = observer
-
-    def _perceive(self, td):
-        keys = [k for k in (self.observer.in_key, self.observer.out_key) if k in td.keys()]
-        out = self.observer({k: td.get(k) for k in keys})
-        for k, v in out.items():
-            if k != self.observer.in_key:
-                td.set(k, v)
-        return td
-
-    def _call(self, next_td):
-        return self._perceive(next_td)
-
-    def _reset(self, td, td_reset):
-        return self._perceive(td_reset)
-
-    def transform_observation_spec(self, spec: Composite) -> Composite:
-        src = spec[self.observer.in_key]
-        batch = src.shape[:-3]
-        shape = self.observer.out_shape(tuple(src.shape[-3:]))
-        o = self.observer
-        if o.out_key in spec.keys():
-            spec[gt_key(o.out_key)] = spec[o.out_key].clone()
-        spec[o.out_key] = Bounded(0.0, o.high, shape=(*batch, *shape), dtype=torch.float32)
-        return spec
-
-
-class PerceptionWrapper(gym.ObservationWrapper):
-    """Gymnasium face: a ``Dict`` observation (e.g. ``observation="both"``) gains the model's map
-    under ``out_key`` (the ground truth there, if any, moves to ``<out_key>_gt``)."""
-
-    def __init__(self, env: gym.Env, observer: PerceptionObserver):
-        super().__init__(env)
-        self.observer = observer
-        space = env.observation_space
-        if not isinstance(space, gym.spaces.Dict):
-            space = gym.spaces.Dict({observer.in_key: space})
-        spaces = dict(space.spaces)
-        shape = observer.out_shape(spaces[observer.in_key].shape)
-        if observer.out_key in spaces:
-            spaces[gt_key(observer.out_key)] = spaces[observer.out_key]
-        spaces[observer.out_key] = gym.spaces.Box(np.float32(0.0), np.float32(observer.high), shape, np.float32)
-        self.observation_space = gym.spaces.Dict(spaces)
-        self._dict = isinstance(env.observation_space, gym.spaces.Dict)
-
-    def observation(self, obs):
-        batch = {k: np.asarray(v)[None] for k, v in (obs.items() if self._dict else [(self.observer.in_key, obs)])}
-        out = self.observer(batch)
-        return {k: v[0] for k, v in out.items()}

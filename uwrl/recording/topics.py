@@ -70,7 +70,9 @@ JSON_SCHEMAS = {
     },
     FRAME: {
         "type": "object",
-        "required": ["split", "scene_seed", "sequence", "frame", "water", "time_s", "command"],
+        # what every backend's frame has; the rest is the backend's (underwater: water, command,
+        # thrusters, eta, nu; further keys are allowed)
+        "required": ["split", "scene_seed", "sequence", "frame", "time_s"],
         "properties": {
             "split": {"enum": ["train", "val", "test"]},
             "scene_seed": {"type": "integer"},

@@ -2,7 +2,6 @@
 its end. Works for any task core: discrete or continuous actions, images or state."""
 from __future__ import annotations
 
-import inspect
 import sys
 import time
 
@@ -11,8 +10,10 @@ import torch
 from omegaconf import OmegaConf, open_dict
 from tqdm import tqdm
 
-from uwrl.build import make_core, make_observer
+from uwrl.build import make_core
+from uwrl.envs.perceived import accepts_active
 from uwrl.splits import split_seed
+from uwrl.train.episodes import EpisodeBuilder
 
 # the task's per-episode quantities reported as the mean of their final values (where a task has them)
 FINAL_VALUES = ("distance_made_good", "collision_free_distance", "mean_speed", "min_clearance")
@@ -46,28 +47,13 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     """
     cfg = with_task(cfg, task_overrides)
     core = make_core(cfg, n_episodes, split_seed(split))
-    observer = make_observer(cfg, core)
     attach = getattr(getattr(act, "__self__", None), "attach_core", None)
     if attach is not None:       # a privileged policy (an expert on the true state) reads this core
         attach(core)
-
-    def perceive(o, prev=None, rows=None):
-        """The observer's maps for all envs, or only for ``rows`` (the others keep ``prev``)."""
-        if observer is None:
-            return o
-        o = o if isinstance(o, dict) else {observer.in_key: o}
-        if prev is None or rows is None or rows.all():
-            return observer(o)
-        idx = np.flatnonzero(rows)
-        out = {k: v.copy() for k, v in prev.items()}
-        for k, v in observer({k: v[idx] for k, v in o.items()}).items():
-            out[k][idx] = v
-        return out
-
     # a core that can leave finished episodes standing (no physics, no render) is told which run on
-    partial = "active" in inspect.signature(core.step).parameters
+    partial = accepts_active(core)
     discrete = hasattr(core.action_space, "n")
-    obs = obs_prev = perceive(core.reset())
+    obs = core.reset()
     n = n_episodes
     active = np.ones(n, bool)
     ret = np.zeros(n, np.float64)
@@ -101,13 +87,16 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
             out[f"{base}/{k}"] = np.asarray(v[i])
         return out
 
+    def keep_state(ep: EpisodeBuilder, o, i: int, pose) -> None:
+        ep.state(pose, frame=frame(o, i) if camera else None, state=None if camera else o[i],
+                 images=maps(o, i) if camera else None)
+
     pose0 = core.pose_vector()
-    kept = [{"frames": [frame(obs, i)] if camera else [], "pose": [pose0[i]], "action": [], "reward": [],
-             "done": [], "q": [], **({"images": [maps(obs, i)]} if camera else {"state": [obs[i].copy()]})}
-            for i in range(min(keep, n))]
-    if hasattr(core, "scene_boxes"):   # static geometry (obstacles) of each kept episode
-        for i, ep in enumerate(kept):
-            ep["scene"] = core.scene_boxes(i)
+    kept = [EpisodeBuilder(camera, maps=camera) for _ in range(min(keep, n))]
+    for i, ep in enumerate(kept):
+        keep_state(ep, obs, i, pose0[i])
+        if hasattr(core, "scene_boxes"):   # static geometry (obstacles) of each kept episode
+            ep.ep["scene"] = core.scene_boxes(i)
     # finished episodes of n; leave=False: inside a training run it clears under the training's bar
     bar = tqdm(total=n, unit="ep", desc=f"eval {split}", leave=False, dynamic_ncols=True, file=sys.stderr,
                disable=not OmegaConf.select(cfg, "logger.progress", default=True), mininterval=1.0 if sys.stderr.isatty() else 30.0)
@@ -120,15 +109,13 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
         if kept and drawn:       # the policy's drawing of this step goes with the frame it acted on
             for i, ep in enumerate(kept):
                 if active[i]:
-                    ep["images"][-1].update(maps({}, i, drawn))
+                    ep.draw(maps({}, i, drawn))
         action = action.numpy().astype(np.int64) if discrete else action.numpy()
         if q is not None:
             qmax = q.max(-1).values.numpy()
             maxq_sum += float(qmax[active].sum())
             maxq_count += int(active.sum())
         obs, r, term, trunc, info = core.step(action, active=active) if partial else core.step(action)
-        obs = perceive(obs, obs_prev, active) if partial else perceive(obs)
-        obs_prev = obs
         steps += 1
         ret[active] += r[active]
         length[active] += 1
@@ -150,24 +137,16 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
         pos_prev = pos
         for i, ep in enumerate(kept):
             if active[i]:
-                ep["action"].append(action[i].tolist() if not discrete else int(action[i]))
-                ep["reward"].append(float(r[i]))
-                ep["done"].append(bool(done[i]))
-                ep["q"].append(q[i].numpy().copy() if q is not None else None)
-                if camera:
-                    ep["frames"].append(frame(obs, i))
-                    ep["images"].append(maps(obs, i))
-                else:                      # state tasks record the state beside each step
-                    ep["state"].append(obs[i].copy())
-                ep["pose"].append(info["pose"][i].copy())
+                ep.step(action[i].tolist() if not discrete else int(action[i]), r[i], done[i],
+                        q[i].numpy() if q is not None else None)
+                keep_state(ep, obs, i, info["pose"][i])
         bar.update(int((active & done).sum()))
         bar.set_postfix(step=steps, refresh=False)
         active &= ~done
     bar.close()
     wall = time.perf_counter() - t0
     success = flags.get("success", np.zeros(n, bool))
-    for i, ep in enumerate(kept):
-        ep.update(ret=float(ret[i]), success=bool(success[i]), seed_split=split, index=i)
+    episodes = [ep.end(ret[i], success[i], seed_split=split, index=i) for i, ep in enumerate(kept)]
     metrics = {"success_rate": float(success.mean()), "mean_return": float(ret.mean()),
                "mean_length": float(length.mean()), "control_hz": float(length.sum()) / max(wall, 1e-9)}
     for k, v in finals.items():
@@ -187,7 +166,7 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
             metrics[f"time_to_{tag}"] = float(np.nanmean(t_arr)) if (~np.isnan(t_arr)).any() else float("nan")
             metrics[f"arrived_{tag}_rate"] = float((~np.isnan(t_arr)).mean())
     return {
-        "metrics": metrics, "episodes": kept, "steps_per_s": steps * n / max(wall, 1e-9),
+        "metrics": metrics, "episodes": episodes, "steps_per_s": steps * n / max(wall, 1e-9),
         "settings": core.describe(), "camera_topic": core.camera_topic, "pose_topics": core.pose_topics,
     }
 

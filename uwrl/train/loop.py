@@ -11,6 +11,7 @@ import numpy as np
 
 from tqdm import tqdm
 
+from uwrl.train.episodes import EpisodeBuilder
 from uwrl.train.evaluate import run_episodes
 from uwrl.registry import TRAINERS
 from uwrl.train.run import Interrupted, Run, print_table
@@ -91,11 +92,8 @@ class EpisodeTracker:
         self.rng = np.random.default_rng(seed + 7919)
         self.current = self._new()
 
-    def _new(self):
-        if self.rng.random() >= self.fraction:
-            return None
-        return {"frames": [], "pose": [], "action": [], "reward": [], "done": [], "q": [],
-                **({} if self.camera else {"state": []})}
+    def _new(self) -> EpisodeBuilder | None:
+        return None if self.rng.random() >= self.fraction else EpisodeBuilder(self.camera)
 
     def add(self, batch) -> list[dict]:
         """Consume a collected batch [envs, T] (rewards unscaled); returns env 0's finished recorded episodes."""
@@ -111,22 +109,16 @@ class EpisodeTracker:
                 self.recent.append((self.ret[i], self.success[i]))
             ep = self.current
             if ep is not None:
-                if self.camera:
-                    ep["frames"].append(self.frame(batch[self.obs_key][0, t].numpy()))
-                else:
-                    ep["state"].append(batch[self.obs_key][0, t].numpy())
-                ep["pose"].append(batch["pose"][0, t].numpy())
-                ep["action"].append(batch["action"][0, t].tolist())
-                ep["reward"].append(float(reward[0, t]))
-                ep["done"].append(bool(done[0, t]))
-                ep["q"].append(batch["action_value"][0, t].numpy() if has_q else None)
+                o = batch[self.obs_key][0, t].numpy()
+                ep.state(batch["pose"][0, t].numpy(), frame=self.frame(o) if self.camera else None,
+                         state=None if self.camera else o)
+                ep.step(batch["action"][0, t].tolist(), reward[0, t], done[0, t],
+                        batch["action_value"][0, t].numpy() if has_q else None)
             if done[0, t]:
                 if ep is not None:
-                    if self.camera:
-                        ep["frames"].append(self.frame(batch["next", self.obs_key][0, t].numpy()))
-                    ep["pose"].append(batch["next", "pose"][0, t].numpy())
-                    ep.update(ret=float(self.ret[0]), success=bool(self.success[0]))
-                    finished.append(ep)
+                    o = batch["next", self.obs_key][0, t].numpy()
+                    ep.state(batch["next", "pose"][0, t].numpy(), frame=self.frame(o) if self.camera else None)
+                    finished.append(ep.end(self.ret[0], self.success[0]))
                 self.current = self._new()
             self.ret[done[:, t]] = 0
             self.success[done[:, t]] = False
