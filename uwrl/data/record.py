@@ -53,6 +53,10 @@ def config_hash(settings: DatasetSettings) -> str:
 def scene_recorder(settings: DatasetSettings) -> Callable:
     """The backend's part of the recorder (``DATASETS`` entry of ``settings.simulator``): it
     records one scene's sequences into an MCAP and returns the scene's summary."""
+    if settings.simulator not in DATASETS.names():
+        raise DatasetError(f"no dataset recorder for simulator={settings.simulator!r}; backends that record datasets: "
+                           f"{', '.join(DATASETS.names())} (fix: dataset.simulator=<one of them>, or register the "
+                           f"backend's scene recorder with @DATASETS.register)")
     return DATASETS.get(settings.simulator)
 
 
