@@ -1,6 +1,8 @@
-"""What every trainer's loop shares: training-episode bookkeeping, evaluation into the run's
-recording, the final test evaluation and the interrupt path. The trainers (offpolicy,
-onpolicy) keep only what differs: how a batch becomes gradient steps."""
+"""What every trainer's loop shares (:class:`Trainer`, the skeleton): the cadence of log rows,
+validations and checkpoints, the progress bar, the end and the interrupt path; for trainers on
+environment frames (:class:`FrameTrainer`) also training-episode bookkeeping, evaluation into
+the run's recording and the final test evaluation. The trainers (offpolicy, onpolicy, distill,
+perception) keep only what differs: where batches come from and how one becomes gradient steps."""
 from __future__ import annotations
 
 import collections
@@ -65,18 +67,6 @@ def restore_replay(run: Run, algo, resume_state: dict | None) -> None:
         algo.buffer.loads(bdir)
     else:
         print(f"uwrl: {bdir} missing (the run had finished); resuming with an empty replay buffer", file=sys.stderr)
-
-
-def frame_bar(cfg, frames: int) -> tqdm:
-    """The training progress bar over frames (sparse when stderr is not a terminal)."""
-    return tqdm(total=cfg.trainer.total_frames, initial=frames, unit="fr", dynamic_ncols=True,
-                disable=not cfg.logger.progress, desc=cfg.exp_name, file=sys.stderr,
-                mininterval=1.0 if sys.stderr.isatty() else 30.0)
-
-
-def last_eval_success(run: Run) -> float:
-    """The latest validation success of a (resumed) run, for the bar; NaN before the first."""
-    return next((r["eval/success_rate"] for r in reversed(run.history) if "eval/success_rate" in r), float("nan"))
 
 
 class EpisodeTracker:
@@ -211,34 +201,136 @@ def interrupted(e, run: Run, frames: int, checkpoint=None, bar=None, collector=N
     raise SystemExit(128 + e.signum)
 
 
-class FrameTrainer:
-    """The skeleton of every frame-based trainer: build the env and the algorithm (restored when
-    resuming), then for each collected batch: learn from it, log a row every ``1/log_points`` of
-    the budget, validate every ``trainer.eval_every_frames``, checkpoint every
-    ``trainer.checkpoint_every_frames``; at the end the test evaluation, a last checkpoint and the
-    table; on SIGINT/SIGTERM a checkpoint and the one-line resume hint.
+class Trainer:
+    """The skeleton of every trainer: ``setup`` (restored when resuming), then for each batch that
+    ``collect`` yields: ``learn`` from it, a log row every ``log_every`` units of progress, a
+    validation every ``eval_every``, a checkpoint every ``ckpt_every`` (``cadence``); at the end
+    ``finish`` (the test evaluation, the last checkpoint, metrics.json and the table); on
+    SIGINT/SIGTERM a checkpoint and the one-line resume hint. Progress counts environment frames
+    (:class:`FrameTrainer`) or gradient steps (``trainer=perception``); the run's curves are
+    logged against ``frames_seen``.
 
-    A trainer is the part that differs: ``collect`` (where batches come from: a TorchRL collector,
-    or the core stepped directly), ``learn`` (how a batch becomes gradient steps) and ``row``
-    (what its log rows add)."""
+    A trainer is the part that differs: where batches come from, how one becomes gradient steps,
+    what its rows, its validation and its end are."""
 
-    log_points = 100                 # log rows over the run
-    replay = True                    # the algorithm keeps a replay buffer (checkpointed, restored)
+    unit = "fr"                      # the progress bar's unit
+    at_end = False                   # also log a row and validate after the last batch
+    validation_key = "eval/success_rate"   # the validation figure the bar shows
 
     def __init__(self, cfg, run: Run, resume_state: dict | None):
         self.cfg, self.run, self.resume_state = cfg, run, resume_state
-        self.T, self.A = cfg.trainer, cfg.algo
-        self.frames = 0
+        self.T = cfg.trainer
         self.collector = None
 
     # -- what a trainer defines ------------------------------------------------------------------
+    def setup(self) -> None:
+        raise NotImplementedError
+
+    @property
+    def progress(self) -> int:
+        raise NotImplementedError
+
+    @property
+    def total(self) -> int:
+        raise NotImplementedError
+
+    @property
+    def frames_seen(self) -> int:
+        return self.progress
+
+    def cadence(self) -> tuple[int, int, int]:
+        """``(log_every, eval_every, ckpt_every)`` in units of progress."""
+        raise NotImplementedError
+
     def collect(self):
-        """Yield batches of new frames, each already counted in ``self.frames`` and tracked."""
+        """Yield batches; ``progress`` counts them once ``learn`` has run."""
         raise NotImplementedError
 
     def learn(self, batch) -> None:
         raise NotImplementedError
 
+    def log_row(self, seconds: float, advanced: int) -> dict:
+        """A log row (``advanced`` units of progress in ``seconds`` since the last)."""
+        return {}
+
+    def validate(self) -> dict:
+        raise NotImplementedError
+
+    def after_batch(self, metrics: dict | None) -> None:
+        """After each batch; ``metrics`` the validation's when one ran."""
+
+    def periodic_checkpoint(self) -> None:
+        raise NotImplementedError
+
+    def finish(self) -> dict:
+        raise NotImplementedError
+
+    def postfix(self, row: dict) -> dict:
+        """What the bar shows after a log row."""
+        return {}
+
+    # -- the loop --------------------------------------------------------------------------------
+    def __call__(self) -> dict:
+        run = self.run
+        ready, bar = False, None
+        try:
+            self.setup()
+            ready = True
+            log_every, eval_every, ckpt_every = self.cadence()
+            p = self.progress
+            next_log, next_eval, next_ckpt = ((p // k + 1) * k for k in (log_every, eval_every, ckpt_every))
+            key = self.validation_key
+            self.last_eval = next((r[key] for r in reversed(run.history) if key in r), float("nan"))
+            bar = tqdm(total=self.total, initial=p, unit=self.unit, dynamic_ncols=True, disable=not self.cfg.logger.progress,
+                       desc=self.cfg.exp_name, file=sys.stderr, mininterval=1.0 if sys.stderr.isatty() else 30.0)
+            t_row, p_row = time.perf_counter(), p
+            for batch in self.collect():
+                self.learn(batch)
+                p = self.progress
+                end = self.at_end and p >= self.total
+                if p >= next_log or end:
+                    now = time.perf_counter()
+                    row = self.log_row(now - t_row, p - p_row)
+                    t_row, p_row = now, p
+                    run.log(self.frames_seen, row)
+                    next_log += log_every
+                    bar.set_postfix(**self.postfix(row), refresh=False)
+                metrics = None
+                if p >= next_eval or end:
+                    metrics = self.validate()
+                    run.log(self.frames_seen, metrics)
+                    self.last_eval = metrics.get(key, self.last_eval)
+                    next_eval += eval_every
+                    bar.set_postfix(**self.postfix({}), refresh=False)
+                self.after_batch(metrics)
+                if p >= next_ckpt:
+                    self.periodic_checkpoint()
+                    next_ckpt += ckpt_every
+                bar.update(p - bar.n)
+            if self.collector is not None:
+                self.collector.shutdown()
+                self.collector = None
+            bar.close()
+            return self.finish()
+        except Interrupted as e:
+            interrupted(e, run, self.frames_seen, self.periodic_checkpoint if ready else None, bar, self.collector)
+
+
+class FrameTrainer(Trainer):
+    """A trainer on environment frames: build the env and the algorithm (restored when resuming),
+    validate the greedy policy on validation seeds, finish with the test seeds and every
+    configured scenario. Its subclasses define ``collect`` (a TorchRL collector, or the core
+    stepped directly), ``learn`` and ``row`` (what their log rows add)."""
+
+    log_points = 100                 # log rows over the run
+    replay = True                    # the algorithm keeps a replay buffer (checkpointed, restored)
+
+    def __init__(self, cfg, run: Run, resume_state: dict | None):
+        super().__init__(cfg, run, resume_state)
+        self.A = cfg.algo
+        self.frames = 0
+
+    # -- what a frame trainer defines ------------------------------------------------------------
     def row(self, seconds: float) -> dict:
         """What the trainer adds to a log row (``seconds`` since the last row)."""
         return {}
@@ -247,13 +339,22 @@ class FrameTrainer:
         """The action function evaluated (greedy by default)."""
         return self.algo.act_greedy
 
-    def after_batch(self, metrics: dict | None) -> None:
-        """After each batch; ``metrics`` the validation's when one ran."""
-
     def extra_state(self) -> dict:
         return {}
 
-    # -- the shared parts ------------------------------------------------------------------------
+    # -- the skeleton's hooks --------------------------------------------------------------------
+    @property
+    def progress(self) -> int:
+        return self.frames
+
+    @property
+    def total(self) -> int:
+        return self.T.total_frames
+
+    def cadence(self) -> tuple[int, int, int]:
+        T = self.T
+        return max(T.frames_per_batch, T.total_frames // self.log_points), T.eval_every_frames, T.checkpoint_every_frames
+
     def setup(self) -> None:
         self.env, self.algo, self.frames = build(self.cfg, self.run, self.resume_state)
         self.core = self.env.core
@@ -263,6 +364,16 @@ class FrameTrainer:
         self.tracker = EpisodeTracker(self.T.num_envs, self.cfg.logger.train_episode_fraction, self.cfg.seed,
                                       self.env.obs_key, self.core.camera_frame if self.camera_topic else None)
         self.settings = self.core.describe()     # the configured task (evaluations use it)
+
+    def log_row(self, seconds: float, advanced: int) -> dict:
+        self._fps = advanced / max(seconds, 1e-9)
+        return {"train/fps": self._fps, **self.row(seconds)}
+
+    def postfix(self, row: dict) -> dict:
+        return ({"fps": f"{self._fps:.0f}"} if row else {}) | {"eval_success": f"{self.last_eval:.2f}"}
+
+    def validate(self) -> dict:
+        return evaluate_into(self.cfg, self.run, self.policy(), "val", self.T.eval_episodes, self.frames)
 
     def track(self, batch, frames: int) -> None:
         """Training episodes of env 0 into the recording (``frames``: the count they end at)."""
@@ -274,50 +385,12 @@ class FrameTrainer:
                  **self.extra_state()}
         self.run.save(state, self.algo.buffer if with_buffer and self.replay else None)
 
-    def __call__(self) -> dict:
-        cfg, run, T = self.cfg, self.run, self.T
-        ready, bar = False, None
-        try:
-            self.setup()
-            ready = True
-            next_eval = (self.frames // T.eval_every_frames + 1) * T.eval_every_frames
-            next_ckpt = (self.frames // T.checkpoint_every_frames + 1) * T.checkpoint_every_frames
-            log_every = max(T.frames_per_batch, T.total_frames // self.log_points)
-            next_log = (self.frames // log_every + 1) * log_every
-            self.last_eval = last_eval_success(run)
-            bar = frame_bar(cfg, self.frames)
-            t_row, f_row = time.perf_counter(), self.frames
-            for batch in self.collect():
-                self.learn(batch)
-                if self.frames >= next_log:
-                    now = time.perf_counter()
-                    fps = (self.frames - f_row) / max(now - t_row, 1e-9)
-                    row = {"train/fps": fps, **self.row(now - t_row)}
-                    t_row, f_row = now, self.frames
-                    run.log(self.frames, row)
-                    next_log += log_every
-                    bar.set_postfix(fps=f"{fps:.0f}", eval_success=f"{self.last_eval:.2f}", refresh=False)
-                metrics = None
-                if self.frames >= next_eval:
-                    metrics = evaluate_into(cfg, run, self.policy(), "val", T.eval_episodes, self.frames)
-                    run.log(self.frames, metrics)
-                    self.last_eval = metrics["eval/success_rate"]
-                    next_eval += T.eval_every_frames
-                    bar.set_postfix(eval_success=f"{self.last_eval:.2f}", refresh=False)
-                self.after_batch(metrics)
-                if self.frames >= next_ckpt:
-                    self.checkpoint(T.save_buffer)
-                    next_ckpt += T.checkpoint_every_frames
-                bar.update(self.frames - bar.n)
-            if self.collector is not None:
-                self.collector.shutdown()
-                self.collector = None
-            bar.close()
-            return finish(cfg, run, self.policy(), self.frames, self.settings, lambda: self.checkpoint(with_buffer=False),
-                          drop_buffer=self.replay and not T.keep_buffer_at_end)
-        except Interrupted as e:
-            interrupted(e, run, self.frames, (lambda: self.checkpoint(T.save_buffer)) if ready else None, bar,
-                        self.collector)
+    def periodic_checkpoint(self) -> None:
+        self.checkpoint(self.T.save_buffer)
+
+    def finish(self) -> dict:
+        return finish(self.cfg, self.run, self.policy(), self.frames, self.settings,
+                      lambda: self.checkpoint(with_buffer=False), drop_buffer=self.replay and not self.T.keep_buffer_at_end)
 
 
 @TRAINERS.register("evaluate", schema=EvaluateTrainerConfig)

@@ -32,7 +32,6 @@ import dataclasses
 import json
 import math
 import sys
-import time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -46,7 +45,8 @@ from uwrl.perception.metrics import DEPTH_METRICS, DepthEvaluator, TransmissionE
 from uwrl.perception.models import MODELS
 from uwrl.perception.models.transmission import crop_to_dense
 from uwrl.registry import TRAINERS
-from uwrl.train.run import Interrupted, Run, print_table
+from uwrl.train.loop import Trainer
+from uwrl.train.run import Run, print_table
 from uwrl.checks import require
 from dataclasses import dataclass
 
@@ -210,31 +210,37 @@ def _depth_row(prefix: str, r: dict) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- the trainer
-@TRAINERS.register("perception", schema=PerceptionTrainerConfig)
-def train_perception(cfg, run: Run, resume_state: dict | None = None) -> dict:
-    from uwrl.data.dataset import McapDataset
-    from uwrl.data.record import ensure_dataset
-    from uwrl.perception.checkpoint import save_checkpoint
+class PerceptionTrainer(Trainer):
+    """Progress in gradient steps over the dataset's train split (seeded order per epoch); the
+    validation scores the val split; every validation writes a checkpoint."""
 
-    T, P = cfg.trainer, cfg.perception
-    name = P.name
-    if name not in MODELS:
-        raise ValueError(f"trainer=perception trains a perception model, not perception={name} "
-                         f"(fix: perception=<one of {', '.join(sorted(MODELS))}>)")
-    if P.get("checkpoint"):
-        raise ValueError(f"trainer=perception trains perception={name} from scratch; perception.checkpoint is for users "
-                         f"of a trained model (fix: drop perception.checkpoint={P.checkpoint})")
-    if cfg.get("dataset") is None:
-        raise ValueError("trainer=perception needs a dataset (fix: dataset=underwater_small)")
-    progress = bool(cfg.logger.progress)
-    step, bar = 0, None
-    try:
-        root = ensure_dataset(cfg, progress=progress)
+    unit = "step"
+    at_end = True
+
+    def __init__(self, cfg, run: Run, resume_state: dict | None):
+        super().__init__(cfg, run, resume_state)
+        self.step, self.bs = 0, 0
+
+    def setup(self) -> None:
+        from uwrl.data.dataset import McapDataset
+        from uwrl.data.record import ensure_dataset
+
+        cfg, T, P = self.cfg, self.T, self.cfg.perception
+        name = self.name = P.name
+        if name not in MODELS:
+            raise ValueError(f"trainer=perception trains a perception model, not perception={name} "
+                             f"(fix: perception=<one of {', '.join(sorted(MODELS))}>)")
+        if P.get("checkpoint"):
+            raise ValueError(f"trainer=perception trains perception={name} from scratch; perception.checkpoint is for "
+                             f"users of a trained model (fix: drop perception.checkpoint={P.checkpoint})")
+        if cfg.get("dataset") is None:
+            raise ValueError("trainer=perception needs a dataset (fix: dataset=underwater_small)")
+        self.root = root = ensure_dataset(cfg, progress=bool(cfg.logger.progress))
         D = cfg.dataset
-        min_depth, max_depth = float(D.min_depth), float(D.max_depth)
+        self.min_depth, self.max_depth = float(D.min_depth), float(D.max_depth)
         cls = MODELS[name]
-        train_ds = McapDataset(root, "train", cls.dataset_mode, gap=T.triplet_gap)
-        hw = (train_ds.height, train_ds.width)
+        self.train_ds = McapDataset(root, "train", cls.dataset_mode, gap=T.triplet_gap)
+        hw = (self.train_ds.height, self.train_ds.width)
         if min(hw) < cls.min_train_side:
             raise ValueError(f"perception={name} needs images of at least {cls.min_train_side} px each way; "
                              f"{D.name} is {hw[1]}x{hw[0]} (fix: a dataset with a larger camera, "
@@ -243,102 +249,117 @@ def train_perception(cfg, run: Run, resume_state: dict | None = None) -> dict:
         if "height" in P and (int(P.height), int(P.width)) != hw:
             print(f"uwrl: trainer=perception trains at the dataset's {hw[1]}x{hw[0]} "
                   f"(perception.height/width {P.width}x{P.height} apply to a checkpoint's users only)", file=sys.stderr)
-        model = cls(settings)
+        self.model = model = cls(settings)
         if T.bf16:
             autocast_networks(model)
-        bs = int(T.batch_size or settings.batch_size)
-        lr = float(T.lr or settings.lr)
-        opt = torch.optim.Adam(model.parameters(), lr=lr)
-        spe = len(train_ds) // bs
-        if spe == 0:
-            raise ValueError(f"trainer.batch_size={bs} exceeds the {len(train_ds)} training samples of {D.name} "
+        self.bs = bs = int(T.batch_size or settings.batch_size)
+        self.lr = lr = float(T.lr or settings.lr)
+        self.opt = torch.optim.Adam(model.parameters(), lr=lr)
+        self.spe = len(self.train_ds) // bs
+        if self.spe == 0:
+            raise ValueError(f"trainer.batch_size={bs} exceeds the {len(self.train_ds)} training samples of {D.name} "
                              f"(fix: a smaller trainer.batch_size)")
-        total = int(T.total_steps) if T.total_steps > 0 else int(math.ceil(T.epochs * spe))
-        val_every = int(T.val_every_steps or spe)
-        camera = camera_of(train_ds) if cls.camera_keys else {}
-        monocular = bool(cls.monocular)
-        kind = cls.output_kind
-        val_ds = McapDataset(root, "val", "frame")
-        dataset_hash = dataset_hash_of(root)
-        describe = {"dataset": D.name, "image": f"{hw[1]}x{hw[0]}", "model": name, "steps": total, "batch_size": bs,
-                    "lr": lr, "epochs": round(total * bs / len(train_ds), 2),
-                    "bf16": bool(T.bf16), **({"depth_range_m": f"({min_depth:g}, {max_depth:g})"} if kind == "depth" else {})}
-        describe.update(model.training_settings(T))
-
-        def checkpoint():
-            run.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "step": step, "frames": step * bs})
-
-        if resume_state is not None:
-            model.load_state_dict(resume_state["model"])
-            opt.load_state_dict(resume_state["optimizer"])
-            step = int(resume_state["step"])
-            run.restore(resume_state)
-
-        def predict(rgb: Tensor) -> Tensor:
-            return predict_depth(model, rgb, camera)
-
-        def validate() -> dict[str, float]:
-            model.eval()
-            idx = spaced(len(val_ds), T.val_images)
-            if kind == "depth":
-                ev, = evaluate_depth(predict, val_ds, idx, ["median" if monocular else "none"], min_depth, max_depth,
-                                     T.eval_batch_size)
-                row = _depth_row("val", ev.result())
-            else:
-                r = evaluate_transmission(model, val_ds, idx, T.eval_batch_size)
-                row = {"val/transmission_mae": r["mae"], **{f"val/transmission_mae/{w}": v for w, v in r["per_water"].items()}}
-            model.train()
-            return row
-
-        last_val = next((r.get("val/abs_rel", r.get("val/transmission_mae")) for r in reversed(run.history)
-                         if "val/abs_rel" in r or "val/transmission_mae" in r), float("nan"))
-        bar = tqdm(total=total, initial=step, unit="step", dynamic_ncols=True, disable=not progress, desc=cfg.exp_name,
-                   file=sys.stderr, mininterval=1.0 if sys.stderr.isatty() else 30.0)
+        self._total = int(T.total_steps) if T.total_steps > 0 else int(math.ceil(T.epochs * self.spe))
+        self.camera = camera_of(self.train_ds) if cls.camera_keys else {}
+        self.monocular, self.kind = bool(cls.monocular), cls.output_kind
+        self.validation_key = "val/abs_rel" if self.kind == "depth" else "val/transmission_mae"
+        self.val_ds = McapDataset(root, "val", "frame")
+        self.dataset_hash = dataset_hash_of(root)
+        self.describe = {"dataset": D.name, "image": f"{hw[1]}x{hw[0]}", "model": name, "steps": self._total,
+                         "batch_size": bs, "lr": lr, "epochs": round(self._total * bs / len(self.train_ds), 2),
+                         "bf16": bool(T.bf16),
+                         **({"depth_range_m": f"({self.min_depth:g}, {self.max_depth:g})"} if self.kind == "depth" else {})}
+        self.describe.update(model.training_settings(T))
+        if self.resume_state is not None:
+            model.load_state_dict(self.resume_state["model"])
+            self.opt.load_state_dict(self.resume_state["optimizer"])
+            self.step = int(self.resume_state["step"])
+            self.run.restore(self.resume_state)
+        self.logs: list[dict] = []
         model.train()
-        logs: list[dict] = []
-        t_rate, s_rate = time.perf_counter(), step
-        while step < total:
-            epoch, offset = divmod(step, spe)
-            order = torch.randperm(len(train_ds), generator=torch.Generator().manual_seed(cfg.seed * 100_003 + epoch))
-            batches = [order[k * bs:(k + 1) * bs].tolist() for k in range(offset, min(spe, offset + total - step))]
-            loader = DataLoader(train_ds, batch_sampler=batches, num_workers=T.num_workers, collate_fn=default_collate)
-            for b in loader:
-                kw = model.loss_inputs(b, seed=cfg.seed * 1_000_003 + step, trainer=T)
-                loss, parts = model.training_loss(**kw)
-                if not torch.isfinite(loss):
-                    raise FloatingPointError(f"non-finite training loss ({float(loss)}) at step {step} of perception={name} "
-                                             f"(fix: a lower trainer.lr, or trainer.max_grad_norm=1)")
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                if T.max_grad_norm > 0:
-                    nn.utils.clip_grad_norm_(model.parameters(), T.max_grad_norm)
-                opt.step()
-                step += 1
-                logs.append(parts)
-                if step % T.log_every_steps == 0 or step == total:
-                    now = time.perf_counter()
-                    row = {"train/loss": float(np.mean([p["loss"] for p in logs])),
-                           **{f"train/{k}": float(np.mean([p[k] for p in logs])) for k in logs[0] if k != "loss"},
-                           "train/step": float(step), "train/epoch": step / spe, "train/lr": lr,
-                           "train/samples_per_s": (step - s_rate) * bs / max(now - t_rate, 1e-9)}
-                    t_rate, s_rate = now, step
-                    run.log(step * bs, row)
-                    logs.clear()
-                    bar.set_postfix(loss=f"{row['train/loss']:.4f}", val=f"{last_val:.4f}", refresh=False)
-                if step % val_every == 0 or step == total:
-                    row = validate()
-                    run.log(step * bs, row)
-                    last_val = row.get("val/abs_rel", row.get("val/transmission_mae"))
-                    bar.set_postfix(val=f"{last_val:.4f}", refresh=False)
-                    checkpoint()
-                bar.update(1)
-        bar.close()
-        checkpoint()
-        return _finish(cfg, run, model, name, root, dataset_hash, camera, step, bs, describe, save_checkpoint)
-    except Interrupted as e:
-        from uwrl.train.loop import interrupted
 
-        interrupted(e, run, step * (locals().get("bs") or 0), checkpoint if "checkpoint" in locals() else None, bar)
+    @property
+    def progress(self) -> int:
+        return self.step
+
+    @property
+    def total(self) -> int:
+        return self._total
+
+    @property
+    def frames_seen(self) -> int:
+        return self.step * self.bs
+
+    def cadence(self) -> tuple[int, int, int]:
+        val_every = int(self.T.val_every_steps or self.spe)
+        return int(self.T.log_every_steps), val_every, val_every
+
+    def collect(self):
+        """Minibatches of the train split; an epoch's order from the seed and the epoch number,
+        so a resumed run continues the same sequence."""
+        T, bs, spe, n = self.T, self.bs, self.spe, len(self.train_ds)
+        while self.step < self._total:
+            epoch, offset = divmod(self.step, spe)
+            order = torch.randperm(n, generator=torch.Generator().manual_seed(self.cfg.seed * 100_003 + epoch))
+            batches = [order[k * bs:(k + 1) * bs].tolist() for k in range(offset, min(spe, offset + self._total - self.step))]
+            yield from DataLoader(self.train_ds, batch_sampler=batches, num_workers=T.num_workers, collate_fn=default_collate)
+
+    def learn(self, b) -> None:
+        T, model = self.T, self.model
+        kw = model.loss_inputs(b, seed=self.cfg.seed * 1_000_003 + self.step, trainer=T)
+        loss, parts = model.training_loss(**kw)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"non-finite training loss ({float(loss)}) at step {self.step} of perception="
+                                     f"{self.name} (fix: a lower trainer.lr, or trainer.max_grad_norm=1)")
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if T.max_grad_norm > 0:
+            nn.utils.clip_grad_norm_(model.parameters(), T.max_grad_norm)
+        self.opt.step()
+        self.step += 1
+        self.logs.append(parts)
+
+    def log_row(self, seconds: float, advanced: int) -> dict:
+        logs = self.logs
+        row = {"train/loss": float(np.mean([p["loss"] for p in logs])),
+               **{f"train/{k}": float(np.mean([p[k] for p in logs])) for k in logs[0] if k != "loss"},
+               "train/step": float(self.step), "train/epoch": self.step / self.spe, "train/lr": self.lr,
+               "train/samples_per_s": advanced * self.bs / max(seconds, 1e-9)}
+        logs.clear()
+        return row
+
+    def postfix(self, row: dict) -> dict:
+        return ({"loss": f"{row['train/loss']:.4f}"} if row else {}) | {"val": f"{self.last_eval:.4f}"}
+
+    def validate(self) -> dict[str, float]:
+        T, model = self.T, self.model
+        model.eval()
+        idx = spaced(len(self.val_ds), T.val_images)
+        if self.kind == "depth":
+            ev, = evaluate_depth(lambda rgb: predict_depth(model, rgb, self.camera), self.val_ds, idx,
+                                 ["median" if self.monocular else "none"], self.min_depth, self.max_depth, T.eval_batch_size)
+            row = _depth_row("val", ev.result())
+        else:
+            r = evaluate_transmission(model, self.val_ds, idx, T.eval_batch_size)
+            row = {"val/transmission_mae": r["mae"], **{f"val/transmission_mae/{w}": v for w, v in r["per_water"].items()}}
+        model.train()
+        return row
+
+    def periodic_checkpoint(self) -> None:
+        self.run.save({"model": self.model.state_dict(), "optimizer": self.opt.state_dict(), "step": self.step,
+                       "frames": self.step * self.bs})
+
+    def finish(self) -> dict:
+        from uwrl.perception.checkpoint import save_checkpoint
+
+        self.periodic_checkpoint()
+        return _finish(self.cfg, self.run, self.model, self.name, self.root, self.dataset_hash, self.camera, self.step,
+                       self.bs, self.describe, save_checkpoint)
+
+
+@TRAINERS.register("perception", schema=PerceptionTrainerConfig)
+def train_perception(cfg, run: Run, resume_state: dict | None = None) -> dict:
+    return PerceptionTrainer(cfg, run, resume_state)()
 
 
 def score_split(cfg, model, name: str, root, dataset_hash: str, camera: dict, scale: float | None = None) -> dict:
