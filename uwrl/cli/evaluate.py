@@ -86,7 +86,7 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
                  checkpoint: str = "latest", changes: list[str] | None = None, threads: int = 0) -> dict:
     from omegaconf import OmegaConf
 
-    from uwrl.build import make_algo, make_core, make_env
+    from uwrl.build import make_algo, make_env
     from uwrl.train.loop import evaluate_final
     from uwrl.train.run import Run, print_table
 
@@ -105,14 +105,15 @@ def evaluate_run(run_dir: Path, episodes: int | None = None, split: str = "test"
     cfg = with_threads(cfg, threads)
     state = Run.load(run_dir)
     n = episodes or cfg.trainer.final_eval_episodes
-    algo = make_algo(cfg, make_env(cfg, 1, seed=cfg.seed))
+    env = make_env(cfg, 1, seed=cfg.seed)
+    algo = make_algo(cfg, env)
     algo.load_state_dict(state["algo"])
     out_dir = run_dir / eval_dir_name(perception, changes)
     out_dir.mkdir(exist_ok=True)
     rec = Run(out_dir, cfg)
     metrics = evaluate_final(cfg, rec, algo.act_greedy, int(state["frames"]), n, split)
     rec.close()
-    settings = make_core(cfg, 1, seed=0).describe()
+    settings = env.core.describe()
     metrics.update({"eval/split": split, "eval/episodes": n, "checkpoint_frames": int(state["frames"])})
     if perception:
         from uwrl.perception.checkpoint import provenance

@@ -66,7 +66,7 @@ from uwrl.control.quadrotor import QuadGains, QuadrotorController
 from uwrl.envs.underwater_obstacle import _split_of, scene_seed
 from uwrl.registry import TASKS
 from uwrl.sim.frames import quat_to_euler, quat_to_rotmat
-from uwrl.sim.quadrotor import QuadrotorConfig, QuadrotorSim, QuadState
+from uwrl.sim.quadrotor import QuadrotorConfig, QuadrotorSim, QuadState, make_quadrotor
 
 __all__ = ["QuadFlightSettings", "QuadWaypointSettings", "QuadObstacleSettings", "QuadFlightBatch",
            "QuadWaypointEnv", "QuadObstacleEnv", "make_quad_waypoint", "make_quad_obstacle", "WAYPOINT_STATE",
@@ -573,7 +573,8 @@ class _QuadEnv(gym.Env):
     def __init__(self, render_mode: str | None = None, sim: Mapping[str, Any] | None = None, seed: int = 0, **settings):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"{self._task}: render_mode {render_mode!r} unsupported (fix: None or 'rgb_array')")
-        self.core = QuadFlightBatch(self._task, 1, self._settings(**settings), sim=dict(sim or {}), seed=seed)
+        build_task = make_quad_waypoint if self._task == "quad_waypoint" else make_quad_obstacle
+        self.core = build_task(self._settings(**settings), make_quadrotor(dict(sim or {})), 1, seed)   # the registry's builders
         self.observation_space = self.core.observation_space
         self.action_space = self.core.action_space
         self.render_mode = render_mode

@@ -35,8 +35,25 @@ class TrainerConfig:
     keep_buffer_at_end: bool = False      # a finished run drops it (gigabytes); resuming it refills a fresh one
     # extra final evaluations: name -> {episodes: n, task: {task overrides}} (e.g. the seed's fixed test)
     scenarios: dict[str, Any] = field(default_factory=dict)
+    # where the training envs step (docs/scaling.md "Distributed collection"): local (in this
+    # process), multiprocess (TorchRL worker processes) or ray (TorchRL's Ray collector)
+    collector: str = "local"
+    collector_workers: int = 1            # worker processes / Ray actors; num_envs is split evenly among them
+    weight_sync_every: int = 1            # collector batches between pushes of the policy's weights to the workers
+    collector_restarts: int = 3           # killed workers replaced per run before the run fails
+    collector_address: str = ""           # collector=ray: an existing cluster (auto, host:port); empty: a local head
 
     def __post_init__(self) -> None:
+        require(self.collector in ("local", "multiprocess", "ray"),
+                f"trainer.collector must be local, multiprocess or ray (got {self.collector})")
+        require(self.collector_workers >= 1, f"trainer.collector_workers must be >= 1 (got {self.collector_workers})")
+        require(self.collector != "local" or self.collector_workers == 1,
+                f"trainer.collector_workers={self.collector_workers} needs workers: set trainer.collector=multiprocess or ray")
+        require(self.num_envs % self.collector_workers == 0,
+                f"trainer.num_envs ({self.num_envs}) must be a multiple of trainer.collector_workers "
+                f"({self.collector_workers}): each worker steps num_envs/collector_workers envs")
+        require(self.weight_sync_every >= 1 and self.collector_restarts >= 0,
+                "trainer.weight_sync_every must be >= 1 and trainer.collector_restarts >= 0")
         require(self.total_frames > 0, f"trainer.total_frames must be > 0 (got {self.total_frames}); set a positive budget")
         require(self.num_envs > 0 and self.frames_per_batch > 0, "trainer.num_envs and frames_per_batch must be > 0")
         require(self.frames_per_batch % self.num_envs == 0,
@@ -396,9 +413,10 @@ class FrameTrainer(Trainer):
 @TRAINERS.register("evaluate", schema=EvaluateTrainerConfig)
 def evaluate_policy(cfg, run: Run, resume_state: dict | None = None) -> dict:
     """``trainer=evaluate``: a non-learned policy (kind "evaluate") straight to the final evaluation."""
-    from uwrl.build import make_algo, make_core, make_env
+    from uwrl.build import make_algo, make_env
 
-    algo = make_algo(cfg, make_env(cfg, 1, seed=cfg.seed))
-    settings = make_core(cfg, 1, seed=cfg.seed).describe()
+    env = make_env(cfg, 1, seed=cfg.seed)
+    algo = make_algo(cfg, env)
+    settings = env.core.describe()
     return finish(cfg, run, algo.act_greedy, 0, settings, lambda: run.save({"algo": algo.state_dict(), "frames": 0}),
                   drop_buffer=False)
