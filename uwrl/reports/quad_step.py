@@ -135,9 +135,9 @@ def bench(sizes=(1, 16, 256, 1024), seconds: float = 3.0, airframe: str = "cf2x"
 def bench_body(seconds: float = 3.0) -> float:
     """Control steps per second of one drone in a forest scene (QuadrotorSim: PyBullet body and contacts,
     5 physics steps a control step, hover command, no camera)."""
-    from uwrl.sim.quadrotor import QuadrotorSim
+    from uwrl.sim.quadrotor import make_quadrotor
 
-    with QuadrotorSim({"scene": {"kind": "forest", "texture": False}}) as sim:
+    with make_quadrotor({"scene": {"kind": "forest", "texture": False}}) as sim:
         cmd = sim.rotor
         steps, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:

@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from uwrl.sim.optics import available_waters, underwater
-from uwrl.sim.underwater import UnderwaterSim
+from uwrl.sim.underwater import make_underwater
 
 REPO = Path(__file__).resolve().parents[2]
 BEFORE_COMMIT = "3f4d11d"     # the old presets were added here and unchanged until the revised model
@@ -48,8 +48,8 @@ def _old_model(rgb: np.ndarray, rng: np.ndarray, beta: np.ndarray, A: np.ndarray
 
 def render_scene(seed: int = 7):
     """Clean render, range, hit, the camera's depth, ray tilt and unit rays of the panel's view."""
-    sim = UnderwaterSim({"camera": {"width": 416, "height": 128}, "scene": {"density": 10.0, "texture": True},
-                         "seed": seed})
+    sim = make_underwater({"camera": {"width": 416, "height": 128}, "scene": {"density": 10.0, "texture": True},
+                          "seed": seed})
     try:
         sim.reset(seed=seed, eta=[0.0, 0.0, 2.5, 0.0, -0.05, 0.0])
         p, q = sim.position, sim.quat
