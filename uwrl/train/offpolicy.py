@@ -3,9 +3,9 @@ periodic greedy evaluation on validation seeds, final evaluation on test seeds."
 from __future__ import annotations
 
 import numpy as np
-from torchrl.collectors import Collector
 
 from uwrl.registry import TRAINERS
+from uwrl.train.collectors import make_collector
 from uwrl.train.loop import FrameTrainer, TrainerConfig
 from uwrl.train.run import Run
 
@@ -23,9 +23,8 @@ class OffPolicyTrainer(FrameTrainer):
         remaining = T.total_frames - self.frames
         if remaining <= 0:
             return
-        self.collector = Collector(self.env, self.algo.policy, frames_per_batch=T.frames_per_batch, total_frames=remaining,
-                                   init_random_frames=max(0, A.learning_starts - self.frames),
-                                   auto_register_policy_transforms=False)
+        self.collector = make_collector(self.cfg, self.env, self.algo.policy, remaining, self.frames,
+                                        init_random_frames=max(0, A.learning_starts - self.frames))
         for batch in self.collector:
             self.frames += batch.numel()
             self.track(batch, self.frames)

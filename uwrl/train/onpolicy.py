@@ -9,10 +9,10 @@ import sys
 
 import numpy as np
 from tqdm import tqdm
-from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType
 
 from uwrl.registry import TRAINERS
+from uwrl.train.collectors import make_collector, refuse_curriculum
 from uwrl.train.curriculum import Curriculum, CurriculumConfig
 from uwrl.train.loop import FrameTrainer, TrainerConfig
 from uwrl.train.run import Run
@@ -59,8 +59,9 @@ class OnPolicyTrainer(FrameTrainer):
         remaining = T.total_frames - self.frames
         if remaining <= 0:
             return
-        self.collector = Collector(self.env, self.algo.policy, frames_per_batch=T.frames_per_batch, total_frames=remaining,
-                                   exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+        refuse_curriculum(self.cfg, self.curriculum)
+        self.collector = make_collector(self.cfg, self.env, self.algo.policy, remaining, self.frames,
+                                        exploration_type=ExplorationType.RANDOM)
         for batch in self.collector:
             self.frames += batch.numel()
             self.track(batch, self.frames)
