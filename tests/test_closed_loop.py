@@ -344,3 +344,45 @@ def test_perception_swap_composes_in_a_fresh_interpreter():
             "print(with_perception(OmegaConf.create({'algo': {}}), 'geonet', '/tmp/x.pt', 'depth').perception.name)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip().splitlines()[-1] == "geonet", out.stderr[-400:]
+
+
+def test_perceived_core_runs_the_model_on_active_rows_only():
+    """A finished episode's row keeps its last map; the model sees only the rows still running."""
+    from uwrl.envs.perceived import PerceivedCore
+
+    class Core:                                   # 3 envs; the image of env i at step t is filled with 10*t + i
+        n = 3
+        observation_space = gym.spaces.Box(0, 255, (3, 2, 2), np.uint8)
+        t = 0
+
+        def reset(self, mask=None):
+            self.t = 0
+            return self.obs()
+
+        def obs(self):
+            return np.stack([np.full((3, 2, 2), 10 * self.t + i, np.uint8) for i in range(self.n)])
+
+        def step(self, action, active=None):
+            self.t += 1
+            return self.obs(), np.zeros(3), np.zeros(3, bool), np.zeros(3, bool), {}
+
+    class Observer:                               # "depth" = the image's mean; counts the images it saw
+        in_key, out_key, high, seen = "rgb", "depth", 30.0, 0
+
+        def out_shape(self, shape):
+            return (1, shape[1], shape[2])
+
+        def __call__(self, obs):
+            self.seen += len(obs["rgb"])
+            return {**obs, "depth": obs["rgb"][:, :1].astype(np.float32)}
+
+    obs_model = Observer()
+    core = PerceivedCore(Core(), obs_model)
+    assert set(core.observation_space.spaces) == {"rgb", "depth"}
+    first = core.reset()
+    assert obs_model.seen == 3 and first["depth"][:, 0, 0, 0].tolist() == [0, 1, 2]
+    out = core.step(np.zeros(3), active=np.array([True, False, True]))[0]
+    assert obs_model.seen == 5                      # two more images, not three
+    assert out["depth"][:, 0, 0, 0].tolist() == [10, 1, 12]   # env 1 kept its map of step 0
+    assert out["rgb"][1, 0, 0, 0] == 11             # ... while its image is the core's
+    assert core.t == 1 and core.n == 3              # everything else reads through to the core

@@ -57,9 +57,12 @@ class PerceivedCore:
             self._last = self.observer(obs)
             return self._last
         idx = np.flatnonzero(rows)
-        out = {k: v.copy() for k, v in self._last.items()}
-        for k, v in self.observer({k: v[idx] for k, v in obs.items()}).items():
-            out[k][idx] = v
+        key = self.observer.out_key
+        out = dict(obs)                  # the core's observation; only the map of a standing row is its last
+        if key in obs:
+            out[gt_key(key)] = obs[key]
+        out[key] = self._last[key].copy()
+        out[key][idx] = self.observer({k: v[idx] for k, v in obs.items()})[key]
         self._last = out
         return out
 
