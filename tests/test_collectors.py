@@ -133,3 +133,15 @@ def test_a_killed_ray_actor_is_replaced(capfd):
     assert frames == 5 * 32 and c.restarts == 1
     assert not ray.is_initialized()
     assert "collector lost a Ray actor" in capfd.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_multiprocess_run_resumes(train_tiny, tmp_path):
+    workers = ["trainer.collector=multiprocess", "trainer.collector_workers=2"]
+    _, run_dir = train_tiny(EXP, [*workers, "trainer.total_frames=192"])
+    before = json.loads((run_dir / "history.json").read_text())
+    train_tiny(EXP, [*workers, "trainer.total_frames=384", f"resume={run_dir}"], run_dir=tmp_path / "hydra-new")
+    after = json.loads((run_dir / "history.json").read_text())
+    assert after[:len(before)] == before                          # the curve goes on, not restarts
+    frames = [r["frames"] for r in after]
+    assert frames == sorted(frames) and frames[-1] == 384
