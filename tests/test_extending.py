@@ -195,6 +195,7 @@ def test_a_toy_backend_of_new_files_trains_through_make_train(tmp_path):
     proc = _train(tmp_path, "exp=toy_reach_dqn", f"perception.checkpoint={ckpt}", "trainer.total_frames=512",
                   "trainer.num_envs=4", "trainer.frames_per_batch=32", "trainer.eval_every_frames=256",
                   "trainer.eval_episodes=4", "trainer.final_eval_episodes=8", "trainer.checkpoint_every_frames=256",
+                  "logger.train_episode_fraction=1.0",
                   "logger.progress=false", "threads=1", f"hydra.run.dir={run}")
     assert proc.returncode == 0, proc.stderr[-3000:]
     metrics = json.loads((run / "metrics.json").read_text())

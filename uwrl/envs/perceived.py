@@ -46,6 +46,12 @@ class PerceivedCore:
         self.observation_space = perceived_space(core.observation_space, observer)
         self._last: dict | None = None
 
+    @property
+    def obs_key(self) -> str:
+        """The key the policy's main observation lies under: the inner core's, or the camera
+        images' key when the inner observation was a single array."""
+        return getattr(self.inner, "obs_key", self.observer.in_key) if self._dict else self.observer.in_key
+
     def __getattr__(self, name):
         if name == "inner":             # not set yet (unpickling): no recursion
             raise AttributeError(name)

@@ -9,6 +9,7 @@ import collections
 import sys
 import time
 
+import gymnasium as gym
 import numpy as np
 
 from tqdm import tqdm
@@ -89,8 +90,11 @@ def restore_replay(run: Run, algo, resume_state: dict | None) -> None:
 class EpisodeTracker:
     """Returns/successes of finished training episodes, and env 0's episodes for recording."""
 
-    def __init__(self, n: int, record_fraction: float, seed: int, obs_key: str, camera_frame=None):
-        """``camera_frame(obs row) -> image`` (the core's) when the task has a camera, else None."""
+    def __init__(self, n: int, record_fraction: float, seed: int, obs_key: str, camera_frame=None,
+                 obs_keys: list[str] | None = None):
+        """``camera_frame(obs row) -> image`` (the core's) when the task has a camera, else None;
+        ``obs_keys``: the keys of a ``Dict`` observation (a row is then a dict, as in evaluation)."""
+        self.obs_keys = list(obs_keys) if obs_keys else None
         self.ret = np.zeros(n)
         self.success = np.zeros(n, bool)
         self.recent = collections.deque(maxlen=100)
@@ -116,20 +120,26 @@ class EpisodeTracker:
                 self.recent.append((self.ret[i], self.success[i]))
             ep = self.current
             if ep is not None:
-                o = batch[self.obs_key][0, t].numpy()
+                o = self._row(batch, t)
                 ep.state(batch["pose"][0, t].numpy(), frame=self.frame(o) if self.camera else None,
-                         state=None if self.camera else o)
+                         state=None if self.camera or isinstance(o, dict) else o)
                 ep.step(batch["action"][0, t].tolist(), reward[0, t], done[0, t],
                         batch["action_value"][0, t].numpy() if has_q else None)
             if done[0, t]:
                 if ep is not None:
-                    o = batch["next", self.obs_key][0, t].numpy()
+                    o = self._row(batch["next"], t)
                     ep.state(batch["next", "pose"][0, t].numpy(), frame=self.frame(o) if self.camera else None)
                     finished.append(ep.end(self.ret[0], self.success[0]))
                 self.current = self._new()
             self.ret[done[:, t]] = 0
             self.success[done[:, t]] = False
         return finished
+
+    def _row(self, td, t: int):
+        """Env 0's observation at step ``t``: an array, or a dict of them for a ``Dict`` observation."""
+        if self.obs_keys:
+            return {k: td[k][0, t].numpy() for k in self.obs_keys}
+        return td[self.obs_key][0, t].numpy()
 
     def stats(self) -> dict[str, float]:
         if not self.recent:
@@ -378,8 +388,10 @@ class FrameTrainer(Trainer):
         if self.replay:
             restore_replay(self.run, self.algo, self.resume_state)
         self.camera_topic, self.pose_topics = self.core.camera_topic, self.core.pose_topics
+        space = self.core.observation_space
         self.tracker = EpisodeTracker(self.T.num_envs, self.cfg.logger.train_episode_fraction, self.cfg.seed,
-                                      self.env.obs_key, self.core.camera_frame if self.camera_topic else None)
+                                      self.env.obs_key, self.core.camera_frame if self.camera_topic else None,
+                                      obs_keys=list(space.spaces) if isinstance(space, gym.spaces.Dict) else None)
         self.settings = self.core.describe()     # the configured task (evaluations use it)
 
     def log_row(self, seconds: float, advanced: int) -> dict:
