@@ -311,7 +311,7 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
 
 
 def test_policy_trained_on_sim_depth_evaluates_on_geonet_depth(train_tiny, tmp_path):
-    from uwrl.cli.evaluate import evaluate_run
+    from uwrl.train.evaluate_run import evaluate_run
 
     _, run_dir = train_tiny("d3qn_simdepth", extra=["trainer.total_frames=96", "algo.learning_starts=32"])
     ck = tiny_perception_checkpoint("geonet", tmp_path)
@@ -340,7 +340,7 @@ def test_perception_swap_composes_in_a_fresh_interpreter():
     import subprocess
     import sys
 
-    code = ("from omegaconf import OmegaConf; from uwrl.cli.evaluate import with_perception; "
+    code = ("from omegaconf import OmegaConf; from uwrl.train.evaluate_run import with_perception; "
             "print(with_perception(OmegaConf.create({'algo': {}}), 'geonet', '/tmp/x.pt', 'depth').perception.name)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip().splitlines()[-1] == "geonet", out.stderr[-400:]

@@ -167,7 +167,7 @@ def test_waypoint_run_records_path_thrusters_state_and_replays(train_tiny, tmp_p
 
 
 def test_make_eval_of_a_ppo_run_reports_the_scenarios(train_tiny):
-    from uwrl.cli.evaluate import evaluate_run
+    from uwrl.train.evaluate_run import evaluate_run
 
     final, d = train_tiny("auv_waypoint_ppo")
     m = evaluate_run(d, episodes=4)

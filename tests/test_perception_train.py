@@ -85,7 +85,7 @@ def test_tiny_run_writes_test_metrics_and_a_usable_checkpoint(train_tiny, exp, n
 
 
 def test_make_eval_of_a_perception_run_scores_its_model_again(train_tiny):
-    from uwrl.cli.evaluate import evaluate_run
+    from uwrl.train.evaluate_run import evaluate_run
 
     _, run_dir = train_tiny("geonet_depth")
     trained = json.loads((run_dir / "metrics.json").read_text())

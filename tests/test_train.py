@@ -194,7 +194,7 @@ def test_real_sweep_runs_jobs_in_parallel_and_survives_a_failing_job(tmp_path):
 
 
 def test_make_eval_writes_metrics_table_and_replayable_recording(train_tiny):
-    from uwrl.cli.evaluate import evaluate_run
+    from uwrl.train.evaluate_run import evaluate_run
 
     _, run_dir = train_tiny()
     m = evaluate_run(run_dir, episodes=5)

@@ -141,7 +141,7 @@ def _last_line(path: Path) -> str:
 class Search:
     def __init__(self, spec: DictConfig, search_dir: Path, train_command: list[str] | None = None,
                  exp_dir: Path | None = None):
-        from uwrl.cli.common import CONF_DIR
+        from uwrl.paths import CONF_DIR
 
         self.spec = spec
         self.dir = Path(search_dir).resolve()

@@ -10,7 +10,7 @@ from typing import Any, Optional
 
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from uwrl.cli.common import CONF_DIR
+from uwrl.paths import CONF_DIR
 
 
 @dataclass
