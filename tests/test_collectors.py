@@ -64,9 +64,14 @@ def test_a_bad_collector_on_the_command_line_is_one_clean_message():
 def test_worker_seeds_are_distinct_and_the_first_is_the_runs():
     from uwrl.train.collectors import worker_seed
 
-    assert worker_seed(7, 0, 0, 0) == 7                       # one worker steps collector=local's episodes
-    seeds = {worker_seed(7, w, f, g) for w in range(4) for f in (0, 5000) for g in (0, 1)}
-    assert len(seeds) == 16
+    from uwrl.splits import SPLITS
+
+    assert worker_seed(7, 0, 2, 0, 0) == 7                    # the first steps collector=local's episodes
+    assert worker_seed(7, 1, 2, 0, 0) == 7 + 500_000          # the other half of the train split
+    seeds = {worker_seed(7, w, 4, f, g) for w in range(4) for f in (0, 5000) for g in (0, 1)}
+    assert len(seeds) == 16                                   # resumed / rebuilt workers draw new scenes
+    lo, hi = SPLITS["train"]
+    assert all(lo <= s < hi for s in seeds) and worker_seed(hi - 1, 1, 2, 0, 0) == lo + 499_999
 
 
 def test_multiprocess_batches_are_env_major_and_a_killed_worker_is_replaced(capfd):

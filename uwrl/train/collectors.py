@@ -30,14 +30,19 @@ def worker_env(cfg: dict, num_envs: int, seed: int):
     return make_env(cfg, num_envs, seed)
 
 
-def worker_seed(seed: int, worker: int, start_frames: int, generation: int) -> int:
-    """Worker ``worker``'s env seed: the run's seed for the first worker of a fresh run (so one
-    worker steps the same episodes as collector=local), distinct streams otherwise. A resumed run
-    (``start_frames`` > 0) or a rebuilt collector (``generation`` > 0) draws new streams instead
-    of replaying the episodes the run began with."""
-    if worker == 0 and start_frames == 0 and generation == 0:
-        return int(seed)
-    return int(np.random.SeedSequence([int(seed), worker, start_frames, generation]).generate_state(1)[0] & 0x7FFFFFFF)
+def worker_seed(seed: int, worker: int, workers: int, frames: int, generation: int) -> int:
+    """Worker ``worker``'s env seed, in the run seed's split (the scene seeds a task derives from
+    it stay there): the split is cut into ``workers`` blocks and worker ``w`` starts ``w`` blocks
+    after the run's seed, so the first worker of a fresh run steps collector=local's episodes and
+    tasks that number scenes from the seed upwards (the obstacle field) give each worker its own
+    scenes. A resumed run or a rebuilt collector starts ``frames`` (collected so far, at least
+    the scenes each worker used) + ``generation`` further on instead of replaying them."""
+    from uwrl.splits import SPLITS
+
+    seed = int(seed)
+    lo, hi = next(((lo, hi) for lo, hi in SPLITS.values() if lo <= seed < hi), (0, 2**31 - 1))
+    span = hi - lo
+    return lo + (seed - lo + worker * (span // workers) + int(frames) + int(generation)) % span
 
 
 def make_collector(cfg, env, policy, total_frames: int, start_frames: int, **kwargs):
@@ -102,7 +107,7 @@ class WorkerCollector:
     # -- building ------------------------------------------------------------------------------
     def env_fns(self) -> list:
         n = self.num_envs // self.workers
-        return [functools.partial(worker_env, self.cfg, n, worker_seed(self.seed, i, self.start, self.generation))
+        return [functools.partial(worker_env, self.cfg, n, worker_seed(self.seed, i, self.workers, self.start + self.frames, self.generation))
                 for i in range(self.workers)]
 
     def _build(self):
