@@ -150,3 +150,33 @@ def test_a_multiprocess_run_resumes(train_tiny, tmp_path):
     assert after[:len(before)] == before                          # the curve goes on, not restarts
     frames = [r["frames"] for r in after]
     assert frames == sorted(frames) and frames[-1] == 384
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_multiprocess_run_checkpoints_and_leaves_no_worker(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    from uwrl.cli.common import CONF_DIR
+
+    over = [o for o in TINY if not o.startswith("trainer.total_frames")] + TINY_ALGO["dqn"] + [
+        "trainer.total_frames=1000000", "trainer.collector=multiprocess", "trainer.collector_workers=2",
+        f"hydra.run.dir={tmp_path}/run"]
+    p = subprocess.Popen([sys.executable, "-m", "uwrl.cli.train", f"exp={EXP}", *over], cwd=CONF_DIR.parent,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "OMP_NUM_THREADS": "1"})
+    deadline = time.time() + 180
+    while time.time() < deadline and not (tmp_path / "run" / "history.json").exists():
+        time.sleep(0.5)
+    children = psutil.Process(p.pid).children(recursive=True)
+    assert len(children) >= 2                                     # the two workers (and spawn's tracker)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signal.SIGTERM, err[-2000:]
+    assert "Traceback" not in err and "collector lost" not in err
+    assert (tmp_path / "run" / "checkpoints" / "last.pt").exists()
+    time.sleep(2)
+    assert not [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]

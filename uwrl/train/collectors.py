@@ -14,6 +14,8 @@ from typing import Any, Iterator
 import numpy as np
 import torch
 
+from uwrl.train.run import Interrupted
+
 
 def worker_env(cfg: dict, num_envs: int, seed: int):
     """One worker's env, built in the worker from a plain-container config (picklable, unlike a
@@ -106,8 +108,8 @@ class WorkerCollector:
 
     # -- building ------------------------------------------------------------------------------
     def env_fns(self) -> list:
-        n = self.num_envs // self.workers
-        return [functools.partial(worker_env, self.cfg, n, worker_seed(self.seed, i, self.workers, self.start + self.frames, self.generation))
+        n, done = self.num_envs // self.workers, self.start + self.frames
+        return [functools.partial(worker_env, self.cfg, n, worker_seed(self.seed, i, self.workers, done, self.generation))
                 for i in range(self.workers)]
 
     def _build(self):
@@ -173,6 +175,8 @@ class WorkerCollector:
                 batch = next(it)
             except StopIteration:
                 break
+            except Interrupted:                         # SIGINT/SIGTERM: the trainer checkpoints and exits
+                raise
             except Exception as e:
                 lost = self._lost_worker(e)
                 if lost is None or self.restarts >= self.max_restarts:
