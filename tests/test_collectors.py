@@ -107,6 +107,15 @@ def test_a_run_with_two_worker_processes_trains(train_tiny):
 
 
 @pytest.mark.slow
+def test_an_on_policy_run_with_two_worker_processes_trains(train_tiny):
+    final, run_dir = train_tiny("auv_waypoint_a2c", ["trainer.collector=multiprocess", "trainer.collector_workers=2",
+                                                     "trainer.curriculum.enabled=false"])
+    history = json.loads((run_dir / "history.json").read_text())
+    assert max(r["frames"] for r in history if "frames" in r) == 256
+    assert any("train/loss_objective" in r for r in history) and np.isfinite(final["eval/final_distance"])
+
+
+@pytest.mark.slow
 def test_a_run_with_two_ray_actors_trains(train_tiny):
     import ray
 
