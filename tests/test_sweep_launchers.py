@@ -37,10 +37,11 @@ def test_local_ray_head_listens_on_loopback_only():
     assert not outside, f"listening beyond 127.0.0.1: {outside}"
 
 
-def sweep(tmp_path: Path, name: str, *args: str, timeout: float = 400) -> tuple[Path, subprocess.CompletedProcess]:
+def sweep(tmp_path: Path, name: str, *args: str, timeout: float = 400, env: dict | None = None
+          ) -> tuple[Path, subprocess.CompletedProcess]:
     d = tmp_path / name
     proc = subprocess.run([sys.executable, "-m", "uwrl.cli.train", "--multirun", *args, f"hydra.sweep.dir={d}"],
-                          capture_output=True, text=True, timeout=timeout, env={**os.environ, "OMP_NUM_THREADS": "1"})
+                          capture_output=True, text=True, timeout=timeout, env=env or {**os.environ, "OMP_NUM_THREADS": "1"})
     return d, proc
 
 
@@ -137,3 +138,55 @@ def test_launcher_group_selects_the_hydra_launcher(launcher, target):
     assert cfg.hydra.launcher._target_.endswith(target)
     if launcher == "ray":
         assert cfg.hydra.launcher.ray.address is None and cfg.hydra.launcher.job.retries == 1
+
+
+@pytest.mark.slow
+def test_ray_sweep_attaches_to_an_existing_cluster_and_leaves_it_running(tmp_path):
+    """``hydra.launcher.ray.address=host:port`` runs the jobs on a cluster started beforehand
+    (`ray start --head`, 1 CPU, loopback only) instead of a local head, and the cluster is still
+    up after the sweep (it is not ours to stop)."""
+    import shutil
+    import socket
+    import tempfile
+
+    temp = Path(tempfile.mkdtemp(prefix="uwrl-ray-"))   # short: Ray's unix sockets live under it (108-byte limit)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ray_bin = Path(sys.executable).with_name("ray")
+    # token authentication off: the cluster and its clients share no token file here
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
+    head = subprocess.Popen([str(ray_bin), "start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1",
+                             "--num-cpus=1", "--include-dashboard=false", "--disable-usage-stats",
+                             f"--temp-dir={temp}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True)
+    address = f"127.0.0.1:{port}"
+    try:
+        for _ in range(120):                       # the head's GCS port opens within seconds
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.5)
+        status = subprocess.run([str(ray_bin), "status", f"--address={address}"], capture_output=True, text=True,
+                                env=env, timeout=120)
+        assert status.returncode == 0, status.stderr[-2000:]
+        logs = temp / "session_latest" / "logs"
+        drivers = lambda: set(logs.glob("python-core-driver-*"))   # noqa: E731  one per driver that connected
+        before = drivers()
+        d, proc = sweep(tmp_path, "attached", "exp=arm_random", "seed=0,1", *TINY_EVALUATE, "launcher=ray",
+                        f"hydra.launcher.ray.address={address}", timeout=300, env=env)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert set(job_metrics(d)) == {"seed=0", "seed=1"}
+        assert drivers() - before                  # the sweep's driver connected to this cluster
+        assert head.poll() is None                 # and the cluster outlived the sweep
+        after = subprocess.run([str(ray_bin), "status", f"--address={address}"], capture_output=True, text=True,
+                               env=env, timeout=60)
+        assert after.returncode == 0 and "/1.0 CPU" in after.stdout, after.stdout
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(head.pid, signal.SIGKILL)
+        shutil.rmtree(temp, ignore_errors=True)
