@@ -179,6 +179,8 @@ class QuadFlightBatch:
     """
 
     camera_topic = "/quad/camera"
+    # per-episode quantities the evaluation reports as the mean of their final values
+    final_values = ("distance_made_good", "collision_free_distance", "mean_speed", "min_clearance")
     pose_size = 7   # position NED (3), quaternion body FRD -> NED xyzw (4)
 
     def __init__(self, task: str, num_envs: int, settings: QuadFlightSettings | None = None, sim=None, seed: int = 0):

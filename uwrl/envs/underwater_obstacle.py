@@ -215,6 +215,7 @@ class ObstacleBatch:
     """
 
     camera_topic = "/auv/camera"
+    final_values = ("distance_made_good",)   # reported by the evaluation as the mean of its final values
     pose_size = 7   # position NED (3), quaternion body FRD -> NED xyzw (4)
 
     def __init__(self, num_envs: int, settings: ObstacleSettings | None = None, sim=None, seed: int = 0,

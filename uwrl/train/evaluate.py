@@ -15,8 +15,6 @@ from uwrl.envs.perceived import accepts_active
 from uwrl.splits import split_seed
 from uwrl.train.episodes import EpisodeBuilder
 
-# the task's per-episode quantities reported as the mean of their final values (where a task has them)
-FINAL_VALUES = ("distance_made_good", "collision_free_distance", "mean_speed", "min_clearance")
 
 
 def with_task(cfg, overrides: dict | None):
@@ -39,7 +37,7 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     ``escape``, ``success_10cm`` ...), mean return and length, mean max-Q (value-based
     policies), ``control_hz`` (vehicle steps per wall-clock second of the whole loop: render,
     perception and policy, the batch of ``n_episodes`` together), the mean final value of each
-    of ``FINAL_VALUES`` the task reports; where the task reports ``distance`` (to a goal), the
+    of the core's ``final_values`` (per-episode quantities the task declares); where the task reports ``distance`` (to a goal), the
     final distance, the time to first come within each of ``core.success_radii`` and the path
     length of the first three pose entries (the position). The first ``keep`` episodes'
     per-step data come back for recording, with every image observation (ground truth and
@@ -52,6 +50,7 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
         attach(core)
     # a core that can leave finished episodes standing (no physics, no render) is told which run on
     partial = accepts_active(core)
+    final_values = tuple(getattr(core, "final_values", ()))
     discrete = hasattr(core.action_space, "n")
     obs = core.reset()
     n = n_episodes
@@ -124,7 +123,7 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
             v = np.asarray(v)
             if v.dtype == bool and v.shape == (n,):
                 flags[k] = flags.get(k, np.zeros(n, bool)) | (active & v)
-            elif k in FINAL_VALUES:
+            elif k in final_values:
                 finals.setdefault(k, np.zeros(n))[active] = v[active]
         if "distance" in info:
             d = np.asarray(info["distance"], np.float64)
