@@ -131,7 +131,7 @@ def test_a_damaged_recording_survives_two_resumes(train_tiny, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_a_resume_that_fails_in_set_up_leaves_the_directory_as_found(train_tiny, tmp_path, monkeypatch):
-    import uwrl.train.offpolicy as offpolicy
+    import uwrl.train.loop as loop
 
     _, run = train_tiny(extra=["trainer.total_frames=192", "logger.chunk_seconds=0.05"])
     _damage_a_chunk(run / "run.mcap")
@@ -140,7 +140,7 @@ def test_a_resume_that_fails_in_set_up_leaves_the_directory_as_found(train_tiny,
     def broken_build(*args, **kwargs):
         raise ValueError("the environment could not be built")
 
-    monkeypatch.setattr(offpolicy, "build", broken_build)
+    monkeypatch.setattr(loop, "build", broken_build)     # the trainers' set-up builds through it
     with pytest.raises(ValueError, match="could not be built"):
         train_tiny(extra=["trainer.total_frames=320", f"resume={run}"], run_dir=tmp_path / "hydra-new")
     assert _files(run) == before
