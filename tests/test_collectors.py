@@ -49,10 +49,9 @@ def test_bad_collector_settings_fail_with_the_fix():
     with pytest.raises(ValueError, match="multiple of trainer.collector_workers"):
         config.validate(compose_cfg([f"exp={EXP}", "trainer.collector=ray", "trainer.num_envs=8",
                                      "trainer.collector_workers=3"]))
-    with pytest.raises(ValueError, match="curriculum"):
-        from uwrl.train.collectors import refuse_curriculum
-
-        refuse_curriculum(compose_cfg(["exp=auv_waypoint_ppo", "trainer.collector=multiprocess"]), object())
+    with pytest.raises(ValueError, match="trainer.curriculum.enabled=false"):   # refused when the config is checked
+        config.validate(compose_cfg(["exp=auv_waypoint_ppo", "trainer.collector=multiprocess",
+                                     "trainer.collector_workers=2"]))
 
 
 @pytest.mark.slow

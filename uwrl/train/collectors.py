@@ -11,7 +11,6 @@ import functools
 import sys
 from typing import Any, Iterator
 
-import numpy as np
 import torch
 
 from uwrl.train.run import Interrupted
@@ -59,17 +58,6 @@ def make_collector(cfg, env, policy, total_frames: int, start_frames: int, **kwa
         return Collector(env, policy, frames_per_batch=T.frames_per_batch, total_frames=total_frames,
                          auto_register_policy_transforms=False, **kwargs)
     return WorkerCollector(cfg, policy, total_frames, start_frames, kwargs)
-
-
-def refuse_curriculum(cfg, curriculum) -> None:
-    """A curriculum changes the task's stage on this process's core; remote workers' cores would
-    not follow, so the combination is refused rather than trained on the wrong stage."""
-    from uwrl.checks import require
-
-    kind = cfg.trainer.get("collector", "local")
-    require(curriculum is None or kind == "local",
-            f"trainer.collector={kind} with trainer.curriculum.enabled=true: the curriculum changes the stage of "
-            f"this process's env only (fix: trainer.collector=local, or trainer.curriculum.enabled=false)")
 
 
 def _signalled(exitcode) -> bool:

@@ -12,10 +12,11 @@ from tqdm import tqdm
 from torchrl.envs.utils import ExplorationType
 
 from uwrl.registry import TRAINERS
-from uwrl.train.collectors import make_collector, refuse_curriculum
+from uwrl.train.collectors import make_collector
 from uwrl.train.curriculum import Curriculum, CurriculumConfig
 from uwrl.train.loop import FrameTrainer, TrainerConfig
 from uwrl.train.run import Run
+from uwrl.checks import require
 from dataclasses import dataclass, field
 
 
@@ -29,6 +30,13 @@ class OnPolicyTrainerConfig(TrainerConfig):
     eval_episodes: int = 100
     checkpoint_every_frames: int = 500_000
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        # the curriculum sets the stage on this process's core; remote workers' cores would not follow
+        require(not self.curriculum.enabled or self.collector == "local",
+                f"trainer.collector={self.collector} with trainer.curriculum.enabled=true: the curriculum changes the "
+                f"stage of this process's env only (fix: trainer.collector=local, or trainer.curriculum.enabled=false)")
 
 
 class OnPolicyTrainer(FrameTrainer):
@@ -59,7 +67,6 @@ class OnPolicyTrainer(FrameTrainer):
         remaining = T.total_frames - self.frames
         if remaining <= 0:
             return
-        refuse_curriculum(self.cfg, self.curriculum)
         self.collector = make_collector(self.cfg, self.env, self.algo.policy, remaining, self.frames,
                                         exploration_type=ExplorationType.RANDOM)
         for batch in self.collector:
