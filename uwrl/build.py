@@ -37,10 +37,11 @@ def typed(node, group: str):
     return OmegaConf.to_object(node)
 
 
-def make_sims(cfg, num_envs: int):
-    """The sims of ``cfg.sim`` through the sim registry: one per env when the task declares
-    ``sim_per_env`` (a PyBullet world each), else one shared by all envs."""
-    sim_cfg = typed(cfg.sim, "sim")
+def make_sims(cfg, num_envs: int, sim_cfg=None):
+    """The sims of ``cfg.sim`` (``sim_cfg``: its typed node, when already at hand) through the sim
+    registry: one per env when the task declares ``sim_per_env`` (a PyBullet world each), else
+    one shared by all envs."""
+    sim_cfg = typed(cfg.sim, "sim") if sim_cfg is None else sim_cfg
     build_sim = SIMS.get(cfg.sim.name)
     if TASKS.entry(cfg.task.name).info.get("sim_per_env"):
         return [build_sim(sim_cfg) for _ in range(num_envs)]
@@ -51,7 +52,8 @@ def make_task_core(cfg, num_envs: int, seed: int):
     """The batched task core (NumPy) for ``num_envs`` parallel episodes, without perception."""
     sim_cfg = typed(cfg.sim, "sim")
     threads = getattr(sim_cfg, "render_threads", 0) or job_threads(cfg)
-    return TASKS.get(cfg.task.name)(typed(cfg.task, "task"), make_sims(cfg, num_envs), num_envs, seed, threads)
+    return TASKS.get(cfg.task.name)(typed(cfg.task, "task"), make_sims(cfg, num_envs, sim_cfg), num_envs, seed,
+                                     threads)
 
 
 def make_observer(cfg, core):

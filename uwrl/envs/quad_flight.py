@@ -64,6 +64,7 @@ import numpy as np
 
 from uwrl.control.quadrotor import QuadGains, QuadrotorController
 from uwrl.envs.underwater_obstacle import _split_of, scene_seed
+from uwrl.envs.sims import per_env_sims
 from uwrl.registry import TASKS
 from uwrl.sim.frames import quat_to_euler, quat_to_rotmat
 from uwrl.sim.quadrotor import QuadrotorConfig, QuadrotorSim, QuadState, make_quadrotor
@@ -197,11 +198,8 @@ class QuadFlightBatch:
         if not isinstance(s, want):
             raise ValueError(f"{task}: settings of type {type(s).__name__}, expected {want.__name__} (fix: build it from "
                              f"{want.__name__})")
-        given = list(sim) if isinstance(sim, (list, tuple)) else None   # one sim per env (uwrl.build.make_core)
+        given = per_env_sims(sim, self.n, QuadrotorSim, f"{task}: ")
         if given is not None:
-            if len(given) != self.n or not all(isinstance(g, QuadrotorSim) for g in given):
-                raise ValueError(f"{task}: sim: a list of {self.n} QuadrotorSim (one per env) expected, got {len(given)} "
-                                 f"(fix: build them with uwrl.build.make_sims)")
             first, cfg = given[0], given[0].cfg
         elif isinstance(sim, QuadrotorSim):
             first, cfg = sim, sim.cfg

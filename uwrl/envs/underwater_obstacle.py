@@ -73,6 +73,7 @@ import numpy as np
 
 from uwrl.control.velocity import ControllerGains, VelocityController
 from uwrl.envs.actions import discrete_action
+from uwrl.envs.sims import per_env_sims
 from uwrl.registry import TASKS
 from uwrl.sim.frames import quat_to_rotmat
 from uwrl.sim.scenes import Scene, _counts
@@ -225,11 +226,8 @@ class ObstacleBatch:
             raise _err(f"num_envs must be >= 1 (got {num_envs}) (fix: num_envs=1 or more)")
         _split_of(int(seed))
         self.s = s = settings or ObstacleSettings()
-        given = list(sim) if isinstance(sim, (list, tuple)) else None   # one sim per env (uwrl.build.make_core)
+        given = per_env_sims(sim, self.n, UnderwaterSim, "underwater_obstacle: ")
         if given is not None:
-            if len(given) != self.n or not all(isinstance(g, UnderwaterSim) for g in given):
-                raise _err(f"sim: a list of {self.n} UnderwaterSim (one per env) expected, got {len(given)} "
-                           f"(fix: build them with uwrl.build.make_sims)")
             first, cfg = given[0], given[0].cfg
         elif isinstance(sim, UnderwaterSim):
             first, cfg = sim, sim.cfg
