@@ -1,6 +1,7 @@
 """Procedural scenes: determinism, depth band, clear start zone, impossible settings, contacts."""
 import math
 
+import numpy as np
 import pytest
 
 from uwrl.sim.scenes import SceneConfig, generate_scene
@@ -59,6 +60,30 @@ def test_obstacles_do_not_overlap():
         for b in pil[i + 1:]:
             gap = math.dist(a.position[:2], b.position[:2]) - a.size[0] / 2 - b.size[0] / 2
             assert gap >= 0.8 - 1e-9
+
+
+def test_segment_distances_match_hand_geometry():
+    from uwrl.sim.scenes import _seg_segs_dists
+    a0, a1 = np.array([0.0, 0.0]), np.array([4.0, 0.0])
+    b0 = np.array([[1.0, 3.0], [2.0, -1.0], [6.0, 4.0], [-3.0, 0.0], [2.0, 2.0]])
+    b1 = np.array([[3.0, 3.0], [2.0, 1.0], [6.0, 4.0], [-1.0, 0.0], [5.0, 1.0]])
+    # parallel 3 above; crossing; a point (6, 4) from the end (4, 0); collinear 1 short; slanted:
+    # (4, 0) to the line through (2, 2) along (3, -1): |(2, -2) x (3, -1)| / sqrt(10) = 4 / sqrt(10)
+    want = [3.0, 0.0, math.hypot(2.0, 4.0), 1.0, 4.0 / math.sqrt(10.0)]
+    np.testing.assert_allclose(_seg_segs_dists(a0, a1, b0, b1), want, rtol=0, atol=1e-12)
+
+
+def test_no_two_footprints_overlap_in_a_dense_mixed_field():
+    from uwrl.sim.scenes import footprint
+    cfg = SceneConfig(length=30, width=30, density=10.0, min_gap=1.0)
+    scene = generate_scene(cfg, 11)
+    caps = [footprint(o) for o in scene if o.kind != "seafloor"]
+    # sample each capsule's axis densely: point-to-point distances bound the segment distance from above
+    pts = [np.linspace(a, b, 200) for a, b, _ in caps]
+    for i in range(len(caps)):
+        for j in range(i + 1, len(caps)):
+            d = np.min(np.linalg.norm(pts[i][:, None] - pts[j][None], axis=-1))
+            assert d >= caps[i][2] + caps[j][2] + 1.0 - 0.05, (i, j, d)
 
 
 def test_density_sets_the_count():

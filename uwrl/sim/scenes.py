@@ -184,15 +184,30 @@ def _seg_point_dist(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + t * ab)))
 
 
-def _seg_seg_dist(a0, a1, b0, b1) -> float:
+def _seg_points_dists(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances from points p (k, 2) to segments a-b (k, 2) each: _seg_point_dist row by row."""
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    num = np.einsum("ij,ij->i", p - a, ab)
+    t = np.where(den > 0.0, np.minimum(np.maximum(num / np.where(den > 0.0, den, 1.0), 0.0), 1.0), 0.0)
+    q = p - (a + t[:, None] * ab)
+    return np.sqrt(q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1])
+
+
+def _seg_segs_dists(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Distances from one segment a0-a1 (2,) to k segments b0-b1 (k, 2) in one pass: 0 where they
+    cross, else the least end-point-to-segment distance (scene generation tests every candidate
+    against every placed obstacle; one pass is ~10x faster than a loop of scalar tests)."""
     def orient(p, q, r):
-        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
-    d1, d2 = orient(b0, b1, a0), orient(b0, b1, a1)
-    d3, d4 = orient(a0, a1, b0), orient(a0, a1, b1)
-    if d1 * d2 < 0 and d3 * d4 < 0:
-        return 0.0
-    return min(_seg_point_dist(a0, b0, b1), _seg_point_dist(a1, b0, b1),
-               _seg_point_dist(b0, a0, a1), _seg_point_dist(b1, a0, a1))
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+    A0, A1 = np.broadcast_to(a0, b0.shape), np.broadcast_to(a1, b0.shape)
+    d1, d2 = orient(b0, b1, A0), orient(b0, b1, A1)
+    d3, d4 = orient(A0, A1, b0), orient(A0, A1, b1)
+    crossing = (d1 * d2 < 0) & (d3 * d4 < 0)
+    k = len(b0)
+    d = _seg_points_dists(np.concatenate([A0, A1, b0, b1]), np.concatenate([b0, b0, A0, A0]),
+                          np.concatenate([b1, b1, A1, A1])).reshape(4, k).min(axis=0)
+    return np.where(crossing, 0.0, d)
 
 
 # ------------------------------------------------------------------------ generation
@@ -226,7 +241,9 @@ def generate_scene(cfg: SceneConfig | Mapping | None, seed: int) -> Scene:
     L2, W2 = 0.5 * cfg.length, 0.5 * cfg.width
     start = np.array(cfg.start, np.float64)
     placed: list[Obstacle] = []
-    caps: list[tuple[np.ndarray, np.ndarray, float]] = []
+    counts, setting = _counts(cfg)
+    most = cfg.n_walls + sum(counts.values())
+    caps_a, caps_b, caps_r = np.zeros((most, 2)), np.zeros((most, 2)), np.zeros(most)   # placed footprints
 
     def color(kind: str) -> tuple[float, float, float, float]:
         c = np.clip(np.array(_COLORS[kind]) + rng.uniform(-0.06, 0.06, 3), 0.0, 1.0)
@@ -239,7 +256,8 @@ def generate_scene(cfg: SceneConfig | Mapping | None, seed: int) -> Scene:
                 return False
         if _seg_point_dist(start, a, b) - r < cfg.start_clear_radius:
             return False
-        return all(_seg_seg_dist(a, b, a2, b2) >= r + r2 + cfg.min_gap for a2, b2, r2 in caps)
+        k = len(placed)
+        return k == 0 or bool(np.all(_seg_segs_dists(a, b, caps_a[:k], caps_b[:k]) >= r + caps_r[:k] + cfg.min_gap))
 
     def draw(kind: str) -> Obstacle:
         n, e = rng.uniform(-L2, L2), rng.uniform(-W2, W2)
@@ -265,7 +283,6 @@ def generate_scene(cfg: SceneConfig | Mapping | None, seed: int) -> Scene:
         shifted = tuple((x, y, z - (0.5 * (z0 + z1) - zc), rr) for x, y, z, rr in parts)
         return Obstacle(kind, (n, e, 0.5 * (z0 + z1)), (2 * half, 2 * half, z1 - z0), 0.0, color(kind), shifted)
 
-    counts, setting = _counts(cfg)
     plan = [("wall", cfg.n_walls, "n_walls"), ("box", counts["box"], setting or "n_boxes"),
             ("rock", counts["rock"], setting or "n_rocks"), ("pillar", counts["pillar"], setting or "n_pillars")]
     for kind, count, knob in plan:
@@ -273,8 +290,8 @@ def generate_scene(cfg: SceneConfig | Mapping | None, seed: int) -> Scene:
             for _ in range(cfg.max_tries):
                 o = draw(kind)
                 if fits(o):
+                    caps_a[len(placed)], caps_b[len(placed)], caps_r[len(placed)] = footprint(o)
                     placed.append(o)
-                    caps.append(footprint(o))
                     break
             else:
                 raise ValueError(
