@@ -81,7 +81,7 @@ def test_a_flipped_byte_inside_a_chunk_is_found_and_re_recorded(copy, capsys):
 
 def test_ensure_dataset_re_records_damaged_and_missing_scenes(copy, capsys):
     from uwrl.data.record import ensure_dataset
-    from uwrl.data.settings import DatasetSettings
+    from uwrl.data.settings import settings_from
 
     root, d, man, orig = copy
     flipped, gone = man["files"][0]["path"], man["files"][2]["path"]
@@ -90,7 +90,7 @@ def test_ensure_dataset_re_records_damaged_and_missing_scenes(copy, capsys):
     data[off + 9 + length - 20] ^= 0xFF                   # an ordinary write: the time changes
     (d / flipped).write_bytes(bytes(data))
     (d / gone).unlink()
-    assert ensure_dataset(DatasetSettings(**man["config"]), root=root, progress=False) == d
+    assert ensure_dataset(settings_from(man["config"]), root=root, progress=False) == d
     err = capsys.readouterr().err
     assert f"{flipped}: chunk at byte {off} " in err and f"{gone}: missing; re-recording it" in err, err
     assert all((d / rel).read_bytes() == b for rel, b in orig.items())

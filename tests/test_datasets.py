@@ -21,7 +21,7 @@ from uwrl.data.settings import DatasetSettings, settings_from
 
 def _tiny(**over) -> DatasetSettings:
     s = settings_from(compose_cfg(["dataset=tiny"]))
-    return DatasetSettings(**{**s.to_dict(), **over})
+    return settings_from({**s.to_dict(), **over})
 
 
 @pytest.fixture(scope="module")

@@ -147,7 +147,7 @@ def recorded_settings(overrides: list[str], root):
     """The settings in the manifest of ``<root>/<name>`` when ``dataset=<name>`` is no preset but a
     recorded dataset (one made with ``dataset.name=<name>``); None for a preset."""
     from uwrl.data.record import dataset_dir
-    from uwrl.data.settings import DatasetSettings
+    from uwrl.data.settings import settings_from
 
     names = [o.split("=", 1)[1] for o in overrides if o.split("=", 1)[0].lstrip("+~") == "dataset" and "=" in o]
     if not names or names[-1] in known_options("dataset"):
@@ -160,20 +160,23 @@ def recorded_settings(overrides: list[str], root):
         raise ValueError(f"{names[-1]} is no preset but a recorded dataset ({path}); its settings are its manifest's "
                          f"(fix: drop {others[0]}, or start from a preset: dataset=<preset> dataset.name=<new name>)")
     try:
-        return DatasetSettings(**json.loads(path.read_text())["config"])
+        return settings_from(json.loads(path.read_text())["config"])
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{path}: unreadable manifest ({type(e).__name__}) (fix: re-record it from its preset: "
                          f"make dataset DATASET=<preset> ARGS=\"dataset.name={names[-1]} overwrite=true ...\")") from None
 
 
 def summary(man: dict, d) -> str:
-    rows = ["| split | scenes | sequences | frames | frames per water |", "|---|---|---|---|---|"]
+    waters = man.get("water_frames") or {}
+    rows = ["| split | scenes | sequences | frames | collisions |" + (" frames per water |" if waters else ""),
+            "|---|---|---|---|---|" + ("---|" if waters else "")]
     for split, c in man["counts"].items():
-        w = ", ".join(f"{k} {v}" for k, v in man["water_frames"].get(split, {}).items())
-        rows.append(f"| {split} | {c['scenes']} | {c['sequences']} | {c['frames']} | {w} |")
+        w = f" {', '.join(f'{k} {v}' for k, v in waters.get(split, {}).items())} |" if waters else ""
+        rows.append(f"| {split} | {c['scenes']} | {c['sequences']} | {c['frames']} | {c['collisions']} |{w}")
     cam = man["camera"]
-    rows.append(f"\n{d}: {man['frames_total']} frames of {cam['width']}x{cam['height']} (stereo baseline "
-                f"{cam['baseline']} m), {man['bytes_total'] / 1e6:.1f} MB, recorded in {man['record_seconds']:.0f} s "
+    stereo = f" (stereo baseline {cam['baseline']} m)" if "baseline" in cam else ""
+    rows.append(f"\n{d}: {man['frames_total']} frames of {cam['width']}x{cam['height']}{stereo}, "
+                f"{man['bytes_total'] / 1e6:.1f} MB, recorded in {man['record_seconds']:.0f} s "
                 f"with {man['workers']} worker(s); content {man['content_hash'][:12]}")
     return "\n".join(rows)
 

@@ -4,19 +4,64 @@ with the ground-truth depth of its camera (no learning, no look-ahead beyond one
 The policy acts once per recorded frame and its velocity command (surge m/s, yaw rate rad/s,
 heave rate m/s, body FRD / NED: + yaw turns to starboard, + heave goes down) is held by the
 :class:`~uwrl.control.VelocityController` over the control steps until the next frame. See
-:class:`uwrl.data.settings.WanderPolicyConfig` for the rule and its settings.
+:class:`WanderPolicyConfig` for the rule and its settings.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from uwrl.sim.frames import wrap_angle
 
-from .settings import WanderPolicyConfig
+from .settings import finite, need
 
-__all__ = ["WanderPolicy", "free_distances"]
+__all__ = ["WanderPolicy", "WanderPolicyConfig", "free_distances"]
+
+
+@dataclass
+class WanderPolicyConfig:
+    """The scripted exploration policy (``uwrl.data.policy.WanderPolicy``), acting at the frame rate.
+
+    ``wander``: cruise at ``cruise_speed`` with a smooth random walk of the yaw rate (an
+    Ornstein-Uhlenbeck process: std ``yaw_noise``, correlation time ``yaw_tau``) and of the heave
+    rate (``heave_noise``, ``heave_tau``); obstacles are avoided with the ground-truth depth of the
+    left camera (free distance = 10th percentile of the depth in the left / centre / right thirds
+    of the rows around the horizon): below ``turn_distance`` ahead it slows to ``turn_speed`` and
+    turns at ``max_yaw_rate`` toward the freer side until ``clear_distance`` is free ahead; a
+    left/right imbalance adds ``avoid_gain`` x (right - left) / (right + left) to the yaw rate; more
+    than ``boundary_margin`` past the field's inner edge it steers back toward the centre.
+    """
+
+    kind: str = "wander"
+    cruise_speed: float = 0.5         # m/s
+    turn_speed: float = 0.1           # m/s while turning away from an obstacle
+    max_yaw_rate: float = 0.6         # rad/s (body FRD r, + = starboard)
+    yaw_noise: float = 0.2            # rad/s, stationary std of the yaw-rate walk
+    yaw_tau: float = 2.0              # s
+    heave_noise: float = 0.08         # m/s, stationary std of the heave-rate walk (NED, + = down)
+    heave_tau: float = 3.0            # s
+    turn_distance: float = 2.0        # m free ahead below which it turns away
+    clear_distance: float = 3.5       # m free ahead above which it cruises again
+    avoid_gain: float = 0.3           # rad/s at full left/right imbalance
+    boundary_margin: float = 3.0      # m inside the field's edge before it steers back to the centre
+    depth_margin: float = 0.5         # m: the depth reference stays this far inside the scene's band
+    start_clearance: float = 1.5      # m: a sequence starts this far from every obstacle footprint
+
+    def check(self) -> None:
+        need(self.kind == "wander", f"policy.kind must be wander (got {self.kind!r}) (fix: policy.kind=wander)")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "kind":
+                continue
+            need(finite(v) and v >= 0, f"policy.{f.name} must be a finite number >= 0 (got {v!r}) "
+                                     f"(fix: e.g. policy.{f.name}={getattr(WanderPolicyConfig, f.name)})")
+        need(self.cruise_speed > 0 and self.yaw_tau > 0 and self.heave_tau > 0,
+             "policy.cruise_speed, yaw_tau and heave_tau must be > 0 (fix: e.g. the defaults 0.5, 2.0, 3.0)")
+        need(self.turn_distance < self.clear_distance,
+             f"policy.turn_distance ({self.turn_distance}) must be < policy.clear_distance ({self.clear_distance}) "
+             f"(fix: e.g. 2.0 and 3.5 m)")
 
 
 def free_distances(depth: np.ndarray, far: float) -> tuple[float, float, float]:

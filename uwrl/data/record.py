@@ -1,15 +1,12 @@
 """Record a perception dataset (``make dataset DATASET=<name>``) and make sure one exists
 (:func:`ensure_dataset`, what an experiment calls before it trains).
 
-Per scene (one MCAP each, :mod:`uwrl.data.format`): the simulator builds scene ``seed`` of its
-split; each of ``sequences_per_scene`` sequences starts from a seeded collision-free pose (random
-position at least ``policy.start_clearance`` from every obstacle footprint, random depth inside
-the band, random heading with ``policy.turn_distance`` free ahead), runs the scripted
-:class:`~uwrl.data.policy.WanderPolicy` for ``warmup_s`` and then records ``frames_per_sequence``
-frames at ``rate_hz``: the stereo rig renders left and right, the water of the sequence is applied
-(``water_types`` cycled over the sequences of a split), and the policy's velocity command is held
-by the :class:`~uwrl.control.VelocityController` for the control steps until the next frame. A
-collision ends its sequence early (counted in the manifest).
+Per scene (one MCAP each, :mod:`uwrl.data.format`): the backend's part (its ``DATASETS`` entry,
+:func:`scene_recorder`) builds scene ``seed`` of its split and records ``sequences_per_scene``
+sequences of ``frames_per_sequence`` frames at ``rate_hz``, each from a seeded start after
+``warmup_s`` of its policy: :mod:`uwrl.data.underwater` (a stereo rig in several waters under a
+wandering policy) and :mod:`uwrl.data.quadrotor` (the map expert flown with setpoint noise, its
+labels in every frame). A collision ends its sequence early (counted in the manifest).
 
 Everything random is seeded by (``seed``, scene seed, sequence): the same settings give the same
 files byte for byte on the same machine (the manifest's ``content_hash`` = sha256 over the files'
@@ -66,7 +63,7 @@ def _record_job(job) -> dict[str, Any]:
 
     module, settings, split, index, seed, path = job
     importlib.import_module(module)
-    s = DatasetSettings(**settings)
+    s = settings_from(settings)
     return scene_recorder(s)(s, split, index, seed, path)
 
 
@@ -129,9 +126,11 @@ def record_dataset(settings: Any, out_dir: str | Path, workers: int = 1, progres
 def _file_row(root: Path, summary: dict) -> dict:
     """A manifest ``files`` row: what :mod:`uwrl.data.integrity` checks a scene file against."""
     p = Path(summary["path"])
-    return {"path": p.relative_to(root).as_posix(), "split": summary["split"], "scene_seed": summary["scene_seed"],
-            "sequences": summary["sequences"], "frames": summary["frames"], "collisions": summary["collisions"],
-            "water_frames": summary["water_frames"], "bytes": p.stat().st_size, "sha256": sha256_of(p)}
+    row = {"path": p.relative_to(root).as_posix(), "split": summary["split"], "scene_seed": summary["scene_seed"],
+           "sequences": summary["sequences"], "frames": summary["frames"], "collisions": summary["collisions"]}
+    if "water_frames" in summary:            # a backend that records in several waters
+        row["water_frames"] = summary["water_frames"]
+    return {**row, "bytes": p.stat().st_size, "sha256": sha256_of(p)}
 
 
 def _totals(files: list[dict]) -> dict:
@@ -156,20 +155,18 @@ def _manifest(settings: DatasetSettings, root: Path, summaries: list[dict], seco
 
     files = [_file_row(root, s) for s in summaries]
     totals = _totals(files)
-    sim_cfg = settings.sim_config()
-    cam = Camera(sim_cfg.camera)
+    cam_cfg = settings.camera_config()
+    cam = Camera(cam_cfg)
     return {
         "format": F.FORMAT, "version": F.VERSION, "name": settings.name,
         "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "config": settings.to_dict(), "content_config": settings.content_config(), "config_hash": config_hash(settings),
         "counts": totals["counts"], "frames_total": totals["frames_total"], "water_frames": totals["water_frames"],
         "splits": {s: settings.scene_seeds(s) for s in SPLIT_NAMES},
-        "camera": {"width": cam.width, "height": cam.height, "K": cam.K.tolist(), "hfov_deg": sim_cfg.camera.hfov_deg,
-                   "near": cam.near, "far": cam.far, "baseline": settings.baseline,
-                   "right_camera": "left camera + baseline along body +y (starboard), same orientation and K"},
+        "camera": {"width": cam.width, "height": cam.height, "K": cam.K.tolist(), "hfov_deg": cam_cfg.hfov_deg,
+                   "near": cam.near, "far": cam.far, **settings.rig()},
         "eval_depth_range_m": [settings.min_depth, settings.max_depth],
-        "policy": "wander: cruise with OU-smoothed yaw/heave-rate walks, ground-truth-depth obstacle avoidance "
-                  "(uwrl.data.policy.WanderPolicy)",
+        "policy": settings.policy_summary,
         "files": files, "content_hash": totals["content_hash"], "bytes_total": totals["bytes_total"],
         "record_seconds": round(seconds, 2), "workers": int(workers), "versions": package_versions(),
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},

@@ -7,8 +7,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, ClassVar, Mapping
 
 import numpy as np
 
@@ -16,7 +17,84 @@ from uwrl.registry import DATASETS, SIMS
 
 from . import format as F
 from .format import DatasetError
-from .settings import DatasetSettings, settings_from
+from .policy import WanderPolicyConfig
+from .settings import DatasetSettings, finite, need, plain, settings_from
+
+
+# ----------------------------------------------------------------------------- settings
+@dataclass
+class UnderwaterDatasetSettings(DatasetSettings):
+    """An underwater dataset preset (``simulator: underwater``): the stereo rig's ``baseline``, the
+    ``water_types`` cycled over the sequences, and the wander ``policy``."""
+
+    simulator: str = "underwater"
+    water_types: list[str] = field(default_factory=lambda: ["coastal_1C"])   # conf/water/ presets, cycled
+                                                        # over the sequences of each split
+    baseline: float = 0.12                # m, stereo: the right camera sits this far along body +y (starboard)
+    policy: WanderPolicyConfig = field(default_factory=WanderPolicyConfig)
+
+    policy_summary: ClassVar[str] = ("wander: cruise with OU-smoothed yaw/heave-rate walks, ground-truth-depth obstacle "
+                                     "avoidance (uwrl.data.policy.WanderPolicy)")
+
+    def __post_init__(self) -> None:
+        if isinstance(self.policy, Mapping):
+            extra = sorted(set(self.policy) - {f.name for f in fields(WanderPolicyConfig)})
+            need(not extra, f"unknown key(s) {', '.join('policy.' + k for k in extra)} "
+                            f"(fix: use {', '.join(f.name for f in fields(WanderPolicyConfig))})")
+            self.policy = WanderPolicyConfig(**dict(self.policy))
+        self.water_types = [str(w) for w in self.water_types]
+        super().__post_init__()
+
+    def check_backend(self) -> None:
+        need(finite(self.baseline) and self.baseline > 0, f"baseline must be > 0 m (got {self.baseline!r}) (fix: e.g. baseline=0.12)")
+        need(isinstance(self.water_types, list) and len(self.water_types) >= 1,
+             "water_types must list at least one conf/water preset (fix: e.g. water_types=[coastal_1C])")
+        need(len(set(self.water_types)) == len(self.water_types), f"water_types has duplicates ({self.water_types}) "
+                                                                  f"(fix: name each preset once)")
+        from uwrl.sim.optics import available_waters, load_water
+
+        for w in self.water_types:
+            need(w.endswith((".yaml", ".yml")) or w in available_waters(),
+                 f"unknown water type {w!r} in water_types; known: {', '.join(available_waters())} "
+                 f"(fix: water_types=[{', '.join(self.water_types[:1] if w != self.water_types[0] else ['coastal_1C'])}, ...] "
+                 f"with names from conf/water/)")
+            try:
+                load_water(w)
+            except ValueError as e:
+                raise ValueError(f"dataset: water_types: {e}") from None
+        if not isinstance(self.policy, WanderPolicyConfig):
+            raise ValueError(f"dataset: policy must be a mapping of WanderPolicyConfig fields (got {self.policy!r})")
+        self.policy.check()
+
+    def check_rig(self) -> None:
+        sc = self.sim_config().scene
+        need(2 * self.policy.depth_margin < sc.z_max - sc.z_min,
+             f"policy.depth_margin={self.policy.depth_margin} m leaves no depth inside the scene's band "
+             f"[{sc.z_min}, {sc.z_max}] m (fix: policy.depth_margin < {(sc.z_max - sc.z_min) / 2:g})")
+
+    def sim_config(self):
+        """The backend's resolved settings (``UnderwaterConfig``) with this dataset's overrides."""
+        from uwrl.sim.underwater import UnderwaterConfig
+
+        try:
+            return UnderwaterConfig.from_mapping({k: v for k, v in self.sim.items() if k != "seed"})
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"dataset: sim: {str(e).splitlines()[0]}") from None
+
+    def rig(self) -> dict[str, Any]:
+        return {"baseline": self.baseline,
+                "right_camera": "left camera + baseline along body +y (starboard), same orientation and K"}
+
+    def content_config(self) -> dict[str, Any]:
+        """The neutral content plus the water presets' coefficients (so a changed preset shows)."""
+        from uwrl.sim.optics import load_water
+
+        d = super().content_config()
+        d["waters"] = {w: {"beta": [float(x) for x in load_water(w).beta],
+                           "veiling_light": [float(x) for x in load_water(w).veiling_light],
+                           **{k: [float(x) for x in getattr(load_water(w), k)] for k in ("beta_B", "K_d", "b")}}
+                       for w in self.water_types}
+        return plain(d)
 
 
 # ----------------------------------------------------------------------------- stereo rig
@@ -65,7 +143,7 @@ def _seg_point_dist(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + t * ab)))
 
 
-def sample_start(sim, rng: np.random.Generator, settings: DatasetSettings, depth_limits) -> list[float]:
+def sample_start(sim, rng: np.random.Generator, settings: UnderwaterDatasetSettings, depth_limits) -> list[float]:
     """A seeded start pose eta (NED + ZYX Euler): clear of every obstacle footprint by
     ``policy.start_clearance``, inside the field by ``policy.boundary_margin``, at a random depth
     of the band, heading so that ``policy.turn_distance`` is free ahead."""
@@ -94,7 +172,7 @@ def sample_start(sim, rng: np.random.Generator, settings: DatasetSettings, depth
                        f"or fewer obstacles in sim.scene)")
 
 
-def _meta(settings: DatasetSettings, split: str, index: int, seed: int, cam, optics, waters) -> dict[str, str]:
+def _meta(settings: UnderwaterDatasetSettings, split: str, index: int, seed: int, cam, optics, waters) -> dict[str, str]:
     dist_unit = "mm, 0 = nothing hit" if settings.distance_encoding == "png16" else "m, inf = nothing hit"
     return {
         "format": F.FORMAT, "version": str(F.VERSION), "dataset": settings.name, "split": split,
@@ -111,8 +189,8 @@ def _meta(settings: DatasetSettings, split: str, index: int, seed: int, cam, opt
     }
 
 
-@DATASETS.register("underwater", schema=DatasetSettings)
-def record_scene(settings: DatasetSettings, split: str, index: int, seed: int, path: str | Path,
+@DATASETS.register("underwater", schema=UnderwaterDatasetSettings)
+def record_scene(settings: UnderwaterDatasetSettings, split: str, index: int, seed: int, path: str | Path,
                  on_frame: Callable[[], None] | None = None) -> dict[str, Any]:
     """Record scene ``seed`` (the ``index``-th of its split) into ``path``; returns its summary."""
     from uwrl.control.velocity import VelocityController
