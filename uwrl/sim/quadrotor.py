@@ -47,7 +47,7 @@ from .hydrodynamics import check_rates
 from .vehicles import dotted_get
 
 __all__ = ["AIRFRAME_DIR", "Airframe", "QuadState", "QuadrotorModel", "QuadrotorBody", "QuadrotorConfig",
-           "QuadrotorSim", "available_airframes", "load_airframe", "make_quadrotor"]
+           "QuadrotorSim", "available_airframes", "camera_config", "load_airframe", "make_quadrotor"]
 
 AIRFRAME_DIR = Path(__file__).resolve().parent / "assets" / "quadrotors"
 _S = np.array([1.0, -1.0, -1.0])          # NED <-> PyBullet world, FRD <-> FLU
@@ -576,6 +576,16 @@ class QuadrotorConfig:
 _CAMERA_DEFAULTS = {"width": 128, "height": 96, "near": 0.05, "far": 20.0}
 
 
+def camera_config(cfg: QuadrotorConfig, airframe: Airframe | None = None):
+    """The drone's ``CameraConfig``: the defaults, the airframe's mount and hfov, then ``cfg.camera``."""
+    from .camera import CameraConfig
+
+    af = airframe if airframe is not None else load_airframe(cfg.airframe, cfg.airframe_overrides or None)
+    cam = dict(_CAMERA_DEFAULTS, mount_position=tuple(af.camera_mount.tolist()), hfov_deg=af.camera_hfov_deg)
+    cam.update(cfg.camera or {})
+    return CameraConfig.from_mapping(cam)
+
+
 class QuadrotorSim:
     """One drone with contacts and a camera in a seeded quadrotor scene (``forest`` | ``indoor``).
 
@@ -587,7 +597,7 @@ class QuadrotorSim:
     def __init__(self, cfg: QuadrotorConfig | Mapping | None = None):
         import pybullet as p
 
-        from .camera import Camera, CameraConfig
+        from .camera import Camera
         from .quad_scenes import QuadSceneConfig
 
         self._p = p
@@ -597,10 +607,7 @@ class QuadrotorSim:
         self.substeps = check_rates(cfg.physics_hz, cfg.control_hz)
         self.dt = 1.0 / cfg.physics_hz
         self.control_dt = self.substeps * self.dt
-        cam = dict(_CAMERA_DEFAULTS, mount_position=tuple(self.airframe.camera_mount.tolist()),
-                   hfov_deg=self.airframe.camera_hfov_deg)
-        cam.update(cfg.camera or {})
-        self.camera = Camera(CameraConfig.from_mapping(cam))
+        self.camera = Camera(camera_config(cfg, self.airframe))
         self.client = p.connect(p.DIRECT)
         self.body: QuadrotorBody | None = None
         self.scene = None
