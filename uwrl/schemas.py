@@ -7,12 +7,13 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Optional
 
+from uwrl.algos.init_from import WeightsFrom
 from uwrl.perception.observe import PerceptionInLoop
 from uwrl.registry import DATASETS, GROUP_REGISTRIES, Entry
 
 
 # what every node of a group carries beside its component's own schema
-GROUP_BASES = {"perception": (PerceptionInLoop,)}
+GROUP_BASES = {"perception": (PerceptionInLoop,), "algo": (WeightsFrom,)}
 
 
 def node_schema(group: str, entry: Entry) -> Optional[type]:

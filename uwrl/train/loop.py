@@ -156,7 +156,11 @@ def build(cfg, run: Run, resume_state: dict | None):
     env = make_env(cfg, cfg.trainer.num_envs, seed=cfg.seed)
     algo = make_algo(cfg, env)
     frames = 0
-    if resume_state is not None:
+    if resume_state is None:
+        from uwrl.algos.init_from import init_from
+
+        init_from(cfg, algo, run.dir)          # algo.init_from: another run's trained network
+    else:
         algo.load_state_dict(resume_state["algo"])
         frames = int(resume_state["frames"])
         run.restore(resume_state)
