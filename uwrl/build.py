@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 
+from uwrl.device import resolve_device
 from uwrl.envs.perceived import PerceivedCore
 from uwrl.envs.torchrl_env import BatchedTorchEnv
 from uwrl.perception.builders import build_perception
@@ -89,4 +90,13 @@ def make_env(cfg, num_envs: int, seed: int):
 
 
 def make_algo(cfg, env):
-    return ALGOS.get(cfg.algo.name)(typed(cfg.algo, "algo"), env)
+    """The algorithm of ``cfg.algo`` on ``env``; one that declares ``device=True`` in its registry
+    entry gets the root config's device (``device=auto`` leaves the others on the CPU)."""
+    entry = ALGOS.entry(cfg.algo.name)
+    name = cfg.get("device", "cpu") or "cpu"
+    device = resolve_device(name)
+    if entry.info.get("device"):
+        return entry.builder(typed(cfg.algo, "algo"), env, device=device)
+    if device.type != "cpu" and name != "auto":
+        raise ValueError(f"algo {cfg.algo.name} runs on the CPU only, not device={name} (fix: device=cpu or device=auto)")
+    return entry.builder(typed(cfg.algo, "algo"), env)

@@ -18,6 +18,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
 import uwrl.components  # noqa: F401  (fills the registries)
 from uwrl.checks import require
+from uwrl.device import resolve_device
 from uwrl.paths import CONF_DIR, plugin_conf_dirs, plugin_modules
 from uwrl.registry import GROUP_REGISTRIES
 from uwrl.schemas import schema_of, schemas  # noqa: F401  (schema_of: for the config's users)
@@ -29,7 +30,7 @@ class RootConfig:
     seed: int = 0
     threads: int = 0                      # torch/render threads; 0 = auto: the idle cores, shared with other uwrl jobs (uwrl.threads; 1 in a sweep job)
     resume: Optional[str] = None          # a run directory to continue
-    device: str = "cpu"
+    device: str = "cpu"                   # where the networks run: cpu | cuda | cuda:N | auto (cuda when there is one); envs step on the CPU
     sim: Any = MISSING
     task: Any = MISSING
     perception: Any = MISSING
@@ -41,7 +42,7 @@ class RootConfig:
     def __post_init__(self) -> None:
         require(0 <= self.seed < 1_000_000, f"seed must be in the train range 0..999999 (got {self.seed})")
         require(self.threads >= 0, f"threads must be >= 0 (got {self.threads}) (fix: threads=1, or 0 for the idle cores)")
-        require(self.device == "cpu", f"device '{self.device}' is not supported yet (fix: device=cpu)")
+        resolve_device(self.device)       # a bad name, or cuda on a machine without one: one line with the fix
 
 
 

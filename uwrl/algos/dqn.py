@@ -1,6 +1,9 @@
 """DQN on TorchRL: QValueActor + EGreedyModule for acting, DQNLoss (double / dueling switches),
 hard or soft target updates, a uniform replay buffer (TorchRL's, or ``algo.replay=compact``:
-uwrl.algos.replay, each frame once, depth in 16 bits). The off-policy trainer drives it."""
+uwrl.algos.replay, each frame once, depth in 16 bits), optionally n-step returns
+(``algo.n_step``) and DrQ's random shift of the sampled images (``algo.augment=shift``). The
+networks run on the root config's ``device``; the envs and the replay buffer stay on the CPU and
+each sampled batch moves to the device in :meth:`DQN.update`. The off-policy trainer drives it."""
 from __future__ import annotations
 
 import sys
@@ -12,8 +15,9 @@ from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
+from uwrl.algos.augment import random_shift
 from uwrl.algos.networks import build_q_network, gradient_step
-from uwrl.algos.replay import CompactReplay
+from uwrl.algos.replay import CompactReplay, NStepReturns
 from uwrl.registry import ALGOS
 from uwrl.checks import require
 from dataclasses import dataclass
@@ -44,6 +48,9 @@ class DQNConfig:
     max_grad_norm: float = 10.0
     bf16: bool = False                    # bfloat16 autocast for the network passes
     channels_last: bool = False
+    n_step: int = 1                       # steps of discounted reward before the bootstrap (γ^n); 1 = one-step DQN
+    augment: str = "none"                 # none | shift: DrQ's random shift of sampled images (obs and next obs)
+    shift_pad: int = 4                    # px of replicate padding the shift crops back from (DrQ: 4 at 84x84)
 
     def __post_init__(self) -> None:
         require(self.replay in ("tensordict", "compact"), f"algo.replay must be tensordict or compact (got {self.replay})")
@@ -54,15 +61,23 @@ class DQNConfig:
         require(0 <= self.eps_end <= self.eps_start <= 1, "algo: need 0 <= eps_end <= eps_start <= 1")
         require(self.updates_per_frame > 0, "algo.updates_per_frame must be > 0")
         require(0 < self.tau <= 1, "algo.tau must be in (0, 1]")
+        require(isinstance(self.n_step, int) and self.n_step >= 1, f"algo.n_step must be an integer >= 1 (got {self.n_step})")
+        require(self.n_step == 1 or self.replay == "tensordict",
+                f"algo.n_step={self.n_step} needs algo.replay=tensordict (the compact buffer stores one-step transitions)")
+        require(self.augment in ("none", "shift"), f"algo.augment must be none or shift (got {self.augment})")
+        require(self.shift_pad >= 1, f"algo.shift_pad must be >= 1 px (got {self.shift_pad})")
 
 
-@ALGOS.register("dqn", schema=DQNConfig, trainer="offpolicy")
+@ALGOS.register("dqn", schema=DQNConfig, trainer="offpolicy", device=True)
 class DQN:
-    """Network sized from ``env``'s specs; ``cfg`` is an ``algo`` config (uwrl.config.DQNConfig)."""
+    """Network sized from ``env``'s specs; ``cfg`` is an ``algo`` config (uwrl.config.DQNConfig);
+    ``device`` where the networks run (uwrl.device.resolve_device; None = the CPU)."""
 
 
-    def __init__(self, cfg, env):
+    def __init__(self, cfg, env, device=None):
         self.cfg = cfg
+        self.device = torch.device("cpu") if device is None else torch.device(device)
+        on_cpu = self.device.type == "cpu"
         self.obs_key = obs_key = cfg.obs_key or env.obs_key
         if obs_key not in env.observation_spec.keys():
             raise ValueError(f"algo.obs_key={obs_key} is not an observation of this env ({', '.join(sorted(map(str, env.observation_spec.keys())))}) "
@@ -75,6 +90,9 @@ class DQN:
         scale = 1.0 / high if ospec.dtype.is_floating_point and len(obs_shape) == 3 and 0 < high < float("inf") else 1.0
         self.qnet = build_q_network(cfg.network, obs_shape, n_actions, cfg.dueling, cfg.bf16, cfg.channels_last, scale)
         spec = env.action_spec[0] if env.batch_size else env.action_spec
+        if not on_cpu:                    # before the loss copies the target parameters
+            self.qnet.to(self.device)
+            spec = spec.to(self.device)
         self.actor = QValueActor(self.qnet, in_keys=[obs_key], spec=spec)
         self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end,
                                      annealing_num_steps=cfg.eps_frames)
@@ -93,7 +111,19 @@ class DQN:
         else:
             self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size),
                                                  sampler=RandomSampler(), batch_size=cfg.batch_size)
+        self.nstep = NStepReturns(cfg.n_step, cfg.gamma, obs_key) if cfg.n_step > 1 else None
+        self.shift = None
+        if cfg.augment == "shift":
+            if len(obs_shape) != 3:
+                raise ValueError(f"algo.augment=shift shifts images; {obs_key} has shape {obs_shape} (fix: algo.augment=none)")
+            self.shift = torch.Generator().manual_seed(int(torch.randint(0, 2**31 - 1, ()).item()))
         self.updates = 0
+
+    @property
+    def collector_kwargs(self) -> dict:
+        """The TorchRL collector's devices: the policy on ours, env and collected batches on the CPU."""
+        return {} if self.device.type == "cpu" else {"policy_device": self.device, "env_device": "cpu",
+                                                     "storing_device": "cpu"}
 
     @property
     def epsilon(self) -> float:
@@ -103,6 +133,10 @@ class DQN:
         """Store a collected batch (env-major, time-minor) and anneal epsilon by its frames."""
         if isinstance(self.buffer, CompactReplay):
             self.buffer.extend(batch)
+        elif self.nstep is not None:
+            done = self.nstep(batch)
+            if done is not None and done.numel():
+                self.buffer.extend(done)
         else:
             flat = batch.reshape(-1)
             self.buffer.extend(flat.exclude("collector") if "collector" in flat.keys() else flat)
@@ -110,6 +144,12 @@ class DQN:
 
     def update(self) -> dict[str, float]:
         sample = self.buffer.sample()
+        if self.device.type != "cpu":
+            sample = sample.to(self.device, non_blocking=True)
+        if self.shift is not None:      # each sample its own shift, obs and next obs independently (DrQ)
+            pad, k = self.cfg.shift_pad, self.obs_key
+            sample.set(k, random_shift(sample[k], pad, self.shift))
+            sample.set(("next", k), random_shift(sample["next", k], pad, self.shift))
         out = self.loss(sample)
         loss = out["loss"]
         grad = gradient_step(loss, self.optim, self.loss.parameters(), self.cfg.max_grad_norm,
@@ -120,13 +160,18 @@ class DQN:
 
     @torch.no_grad()
     def act_greedy(self, obs) -> tuple[torch.Tensor, torch.Tensor]:
-        q = self.qnet(obs[self.obs_key] if isinstance(obs, dict) else obs)
+        x = obs[self.obs_key] if isinstance(obs, dict) else obs
+        if self.device.type != "cpu":
+            q = self.qnet(x.to(self.device)).cpu()
+        else:
+            q = self.qnet(x)
         return q.argmax(-1), q
 
     def state_dict(self) -> dict:
         return {"loss": self.loss.state_dict(), "optim": self.optim.state_dict(),
                 "egreedy": self.egreedy.state_dict(), "target": self.target.state_dict()
-                if hasattr(self.target, "state_dict") else {}, "updates": self.updates}
+                if hasattr(self.target, "state_dict") else {}, "updates": self.updates,
+                **({"shift_rng": self.shift.get_state()} if self.shift is not None else {})}
 
     def load_state_dict(self, sd: dict) -> None:
         self.loss.load_state_dict(sd["loss"])
@@ -135,3 +180,5 @@ class DQN:
         if sd.get("target"):
             self.target.load_state_dict(sd["target"])
         self.updates = sd["updates"]
+        if self.shift is not None and "shift_rng" in sd:
+            self.shift.set_state(sd["shift_rng"])

@@ -120,7 +120,7 @@ class QNetwork(nn.Module):
         x = obs.float() / 255.0 if obs.dtype == torch.uint8 else obs.float() * self.obs_scale
         if self.channels_last and x.dim() == 4:
             x = x.contiguous(memory_format=torch.channels_last)
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+        with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=self.bf16):
             f = self.torso(x)             # the convolutions are where bf16 pays
         f = f.float()                     # heads in fp32: bf16 would quantise Q (0.125 apart near 20)
         if self.dueling:

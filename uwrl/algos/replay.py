@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-__all__ = ["CompactReplay"]
+__all__ = ["CompactReplay", "NStepReturns"]
 
 MM = 1000.0
 
@@ -161,3 +161,66 @@ class CompactReplay:
         self.reward[:m], self.terminated[:m], self.truncated[:m] = t["reward"], t["terminated"], t["truncated"]
         self.writes, self.added = int(meta["writes"]), int(meta["added"])
         self.last = [None] * self.n_envs    # a resumed run starts from fresh resets: no frame to share
+
+
+class NStepReturns:
+    """Collected batches [n_envs, T] -> n-step transitions (Sutton & Barto 2018, §7.1): from step t,
+    the discounted rewards r_t + γ r_{t+1} + … of up to ``n`` steps, the observation after the last
+    of them, and ``steps_to_next_obs`` = how many steps that is, so TorchRL's TD(0) estimator
+    bootstraps with γ^k (its ``steps_to_next_obs`` key). A window stops at the episode's end: a
+    terminated one carries ``terminated`` (no bootstrap), a truncated one (time limit) only
+    ``truncated`` (bootstrapped from its last observation). The last ``n - 1`` steps of each env
+    wait for the next batch; :meth:`__call__` returns the flat transitions it completes (None: none yet)."""
+
+    def __init__(self, n: int, gamma: float, obs_key: str):
+        if n < 1:
+            raise ValueError(f"n-step returns need n >= 1 (got {n}) (fix: algo.n_step=1 for one-step targets)")
+        self.n, self.gamma, self.obs_key = int(n), float(gamma), obs_key
+        self.carry = None                              # the last n - 1 steps of each env, not yet emitted
+        self.carry_valid = None
+
+    def _fields(self, batch) -> TensorDict:
+        nxt = batch["next"]
+        done = nxt["done"] if "done" in nxt.keys() else nxt["terminated"] | nxt["truncated"]
+        return TensorDict({self.obs_key: batch[self.obs_key], "action": batch["action"],
+                           "next": {self.obs_key: nxt[self.obs_key], "reward": nxt["reward"],
+                                    "terminated": nxt["terminated"], "truncated": nxt["truncated"],
+                                    "done": done}}, batch_size=batch.shape)
+
+    def __call__(self, batch) -> TensorDict:
+        if batch.batch_dims != 2:
+            raise ValueError(f"NStepReturns takes a [n_envs, T] batch (got {tuple(batch.shape)})")
+        e, t = batch.shape
+        cur = self._fields(batch)
+        if self.carry is None:
+            self.carry = cur[:, :0].clone()
+            self.carry_valid = torch.zeros(e, 0, dtype=torch.bool)
+        w = torch.cat([self.carry, cur], 1)                  # [E, L]: steps still owed, then the new ones
+        valid = torch.cat([self.carry_valid, torch.ones(e, t, dtype=torch.bool)], 1)
+        length = w.shape[1]
+        starts = max(0, length - (self.n - 1))              # starts with n steps of future in the window
+        self.carry, self.carry_valid = w[:, starts:].clone(), valid[:, starts:].clone()
+        if starts == 0:
+            return None
+        reward = w["next", "reward"][..., 0].double()       # [E, L]
+        done = w["next", "done"][..., 0]
+        s = torch.arange(starts)
+        ret = torch.zeros(e, starts, dtype=torch.float64)
+        end = torch.full((e, starts), -1, dtype=torch.long)
+        alive = torch.ones(e, starts, dtype=torch.bool)
+        for k in range(self.n):
+            idx = s + k                                      # < length: starts leave n - 1 steps after them
+            ret += alive * (self.gamma ** k) * reward[:, idx]
+            d = done[:, idx]
+            stop = alive & (d | (k == self.n - 1))
+            end = torch.where(stop, idx[None].expand(e, -1), end)
+            alive &= ~d
+        rows = torch.arange(e)[:, None].expand(-1, starts)
+        last = w["next"][rows, end]                          # [E, starts]: the step each window ends on
+        out = TensorDict({self.obs_key: w[self.obs_key][:, :starts], "action": w["action"][:, :starts],
+                          "steps_to_next_obs": (end - s[None] + 1)[..., None],
+                          "next": {self.obs_key: last[self.obs_key],
+                                   "reward": ret.to(w["next", "reward"].dtype)[..., None],
+                                   "terminated": last["terminated"], "truncated": last["truncated"],
+                                   "done": last["done"]}}, batch_size=[e, starts])
+        return out[valid[:, :starts]]

@@ -2,7 +2,7 @@
 
 Reward (seed, algorithm 2): +1 when the nearer end effector gets closer to the target, -1 when
 it gets farther, 0 otherwise. The episode ends on success (either end effector within the
-success radius), when the summed reward drops below -1, or at the step limit (truncation).
+success radius), when the summed reward drops below -1 (``early_end``), or at the step limit (truncation).
 """
 from __future__ import annotations
 
@@ -37,6 +37,9 @@ class ArmReachSettings:
     reward_scale: float = 0.1      # m of progress worth 1 (potential)
     success_bonus: float = 0.0     # added on success
     step_cost: float = 0.0         # subtracted every step, so parking (no-op forever) is not free
+    # the seed's rule: an episode also ends (terminated) once its summed reward drops below -1;
+    # false: only success or the step limit end it (a potential reward's small losses then do not)
+    early_end: bool = True
     # pixels (the seed) | state: a float vector (joint angles / pi, target, both end effectors, m)
     # instead of images -- a diagnostic that separates learning the task from learning to see it
     observation: str = "pixels"
@@ -59,6 +62,8 @@ class ArmReachSettings:
             if not (_real(v) and float(v).is_integer() and v >= 1):
                 raise _err(f"{key} must be an integer >= 1 (got {v!r}) (fix: e.g. task.{key}={getattr(ArmReachSettings, key)})")
             setattr(self, key, int(v))
+        if not isinstance(self.early_end, (bool, np.bool_)):
+            raise _err(f"early_end must be true or false (got {self.early_end!r}) (fix: task.early_end=true)")
         for key, allowed in (("observation", ("pixels", "state")), ("reward", ("sign", "potential"))):
             if getattr(self, key) not in allowed:
                 raise _err(f"{key} must be one of {', '.join(allowed)} (got {getattr(self, key)!r}) (fix: task.{key}={allowed[0]})")
@@ -246,7 +251,7 @@ class ArmReachBatch:
         if self.s.step_cost:
             reward = reward - np.float32(self.s.step_cost)
         self.ret += reward
-        terminated = success | (self.ret < -1)
+        terminated = success | (self.ret < -1) if self.s.early_end else success.copy()
         truncated = ~terminated & (self.steps >= self.s.max_steps)
         info = {"success": success, "distance": d, "pose": self.pose_vector(joints)}
         if self.state_obs:

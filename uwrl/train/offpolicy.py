@@ -23,8 +23,11 @@ class OffPolicyTrainer(FrameTrainer):
         remaining = T.total_frames - self.frames
         if remaining <= 0:
             return
+        devices = getattr(self.algo, "collector_kwargs", {})     # a policy off the CPU: where it acts
+        if devices and T.collector != "local":
+            raise ValueError(f"device={self.cfg.device} acts in this process only (fix: trainer.collector=local, or device=cpu)")
         self.collector = make_collector(self.cfg, self.env, self.algo.policy, remaining, self.frames,
-                                        init_random_frames=max(0, A.learning_starts - self.frames))
+                                        init_random_frames=max(0, A.learning_starts - self.frames), **devices)
         for batch in self.collector:
             self.frames += batch.numel()
             self.track(batch, self.frames)

@@ -236,7 +236,7 @@ class Run:
         if not path.is_file():
             raise FileNotFoundError(f"no checkpoint at {path} (fix: pass a run directory that has checkpoints/last.pt)")
         try:
-            state = torch.load(path, weights_only=False)
+            state = torch.load(path, map_location="cpu", weights_only=False)   # a GPU run's checkpoint loads anywhere
         except Exception as e:  # corrupt / foreign file
             raise ValueError(f"checkpoint {path} is unreadable ({type(e).__name__}); fix: resume from another run") from None
         if not isinstance(state, dict) or state.get("format") != "uwrl-checkpoint-1":
