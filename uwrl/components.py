@@ -4,6 +4,7 @@ entry declared by the module that defines it. The config schemas (uwrl.config) a
 before composing (see docs/extending.md)."""
 import uwrl.algos  # noqa: F401
 import uwrl.data.underwater  # noqa: F401
+import uwrl.data.quadrotor  # noqa: F401
 import uwrl.envs  # noqa: F401
 import uwrl.perception  # noqa: F401
 import uwrl.recording.writer  # noqa: F401

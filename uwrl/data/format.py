@@ -30,6 +30,11 @@ topic                          schema                       content
                                                             time, command, thrusters, eta, nu
 =============================  ===========================  ====================================
 
+A backend with one camera and no water (the quadrotor, :mod:`uwrl.data.quadrotor`) writes the left
+camera's image (its plain render), depth, calibration and pose, the vehicle pose and ``/uwrl/frame``
+(with its own fields: the label, the command, the clearance), and names the topics its frames
+require in the metadata's ``required_topics`` (a JSON list; absent: :data:`REQUIRED`).
+
 The optical frame is OpenCV's (x right, y down, z forward); the right camera is the left one
 moved ``baseline`` along body +y (starboard) = optical +x, with the same orientation and K (a
 rectified pair: a point at depth Z appears ``fx * baseline / Z`` pixels further left in it).
@@ -38,6 +43,7 @@ it is present.
 """
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -61,6 +67,14 @@ FRAME = "/uwrl/frame"
 
 #: a frame is usable when all of these are present (the calibration repeats the file's metadata)
 REQUIRED = (IMAGE, IMAGE_CLEAN, IMAGE_RIGHT, DEPTH, RANGE, TRANSMISSION, VEHICLE_POSE, CAMERA_POSE, FRAME)
+REQUIRED_KEY = "required_topics"        # metadata key: a backend's own REQUIRED (JSON list)
+
+
+def required_topics(meta: dict | None) -> tuple[str, ...]:
+    """The topics a frame of a file with metadata ``meta`` needs."""
+    if meta and REQUIRED_KEY in meta:
+        return tuple(json.loads(meta[REQUIRED_KEY]))
+    return REQUIRED
 
 MM = 1000.0            # png16 depth / range units per metre
 T_SCALE = 65535.0      # png16 transmission units per 1

@@ -3,7 +3,7 @@
 A file is walked record by record (no summary needed, so a truncated file works the same way):
 its ``uwrl.dataset`` metadata, its channels, and for each chunk its byte offset and length and the
 frames whose messages it holds. A frame is kept when its ``/uwrl/frame`` marker and every required
-topic (:data:`uwrl.data.format.REQUIRED`) were found in complete chunks; the walk stops at the
+topic (:func:`uwrl.data.format.required_topics`) were found in complete chunks; the walk stops at the
 first record that is cut short or fails its CRC. What stopped it is the entry's ``damage`` (one
 phrase, ``None`` for a whole file: data end, footer and closing magic reached); the entry also
 holds the file's ``sha256`` (hashed in the same read), which :mod:`uwrl.data.integrity` compares
@@ -179,9 +179,10 @@ def scan_file(path: str | Path) -> dict[str, Any]:
         raise _error(f"{path}: dataset format {meta.get('format')} v{meta.get('version')}, this reader reads "
                      f"{F.FORMAT} v{F.VERSION} (fix: re-record it with make dataset)")
     frames, dropped = [], 0
+    required = set(F.required_topics(meta))
     for t in sorted(found):
         fr = found[t]
-        if fr["info"] is None or not set(F.REQUIRED) <= fr["topics"]:
+        if fr["info"] is None or not required <= fr["topics"]:
             dropped += 1
             continue
         frames.append({"t": int(t), "chunks": sorted(fr["chunks"]), **fr["info"]})
