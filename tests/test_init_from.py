@@ -110,3 +110,23 @@ def test_a_run_without_a_checkpoint_or_an_experiment_without_runs_says_so(tmp_pa
     cfg, algo, _ = _dqn(["algo.init_from=latest:arm_distill_b"])
     with pytest.raises(InitFromError, match="fix: make train EXP=arm_distill_b"):
         init_from(cfg, algo)
+
+
+def test_an_actor_critic_run_initialises_ppo_and_another_width_is_refused(tmp_path):
+    from uwrl.build import make_algo, make_env
+
+    cfg = compose_cfg(["exp=auv_waypoint_ppo", "threads=1"])
+    source = make_algo(cfg, make_env(cfg, 1, seed=0))
+    run = _fake_run(tmp_path, "auv_waypoint_ppo", source.state_dict(), {"name": "ppo"})
+    torch.manual_seed(7)
+    cfg = compose_cfg(["exp=auv_waypoint_ppo", "threads=1", f"algo.init_from={run}"])
+    algo = make_algo(cfg, make_env(cfg, 1, seed=0))
+    first = next(iter(source.actor.state_dict()))
+    assert not torch.equal(algo.actor.state_dict()[first], source.actor.state_dict()[first])
+    init_from(cfg, algo)
+    for mine, theirs in ((algo.actor, source.actor), (algo.value, source.value)):
+        for k, v in theirs.state_dict().items():
+            assert torch.equal(mine.state_dict()[k], v), k
+    cfg = compose_cfg(["exp=auv_waypoint_ppo", "threads=1", "algo.hidden=[32,32]", f"algo.init_from={run}"])
+    with pytest.raises(InitFromError, match="algo.hidden"):
+        init_from(cfg, make_algo(cfg, make_env(cfg, 1, seed=0)))
