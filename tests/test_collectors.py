@@ -52,6 +52,11 @@ def test_bad_collector_settings_fail_with_the_fix():
     with pytest.raises(ValueError, match="trainer.curriculum.enabled=false"):   # refused when the config is checked
         config.validate(compose_cfg(["exp=auv_waypoint_ppo", "trainer.collector=multiprocess",
                                      "trainer.collector_workers=2"]))
+    with pytest.raises(ValueError, match="fix: trainer.collector=multiprocess"):
+        config.validate(compose_cfg([f"exp={EXP}", "trainer.collector_sync=false"]))
+    with pytest.raises(ValueError, match="fix: trainer.collector_sync=true"):    # on-policy needs current weights
+        config.validate(compose_cfg(["exp=auv_waypoint_a2c", "trainer.collector=multiprocess",
+                                     "trainer.collector_workers=2", "trainer.collector_sync=false"]))
 
 
 @pytest.mark.slow
@@ -93,6 +98,30 @@ def test_multiprocess_batches_are_env_major_and_a_killed_worker_is_replaced(capf
     assert c.restarts == 1 and c.inner is None         # replaced once, shut down at the end
     err = capfd.readouterr().err
     assert "collector lost worker 0 (signal 9)" in err and "rebuilding its 2 workers" in err
+
+
+def test_asynchronous_workers_deliver_env_major_batches_that_continue_in_time():
+    """collector_sync=false: the workers' batches arrive in any order; each yielded batch is every
+    worker's next one in worker order, so each row is still one env in time order."""
+    cfg = tiny_cfg("multiprocess", extra=["trainer.collector_sync=false"])
+    env, c = collector_for(cfg, total=6 * 32)
+    frames, prev, shapes = 0, None, []
+    for batch in c:
+        shapes.append(tuple(batch.shape))
+        frames += batch.numel()
+        assert_continues(prev, batch, env.obs_key)
+        prev = batch
+    assert shapes == [(4, 8)] * 6 and frames == 6 * 32 and c.inner is None
+
+
+@pytest.mark.slow
+def test_a_run_with_two_asynchronous_worker_processes_trains(train_tiny):
+    final, run_dir = train_tiny(EXP, ["trainer.collector=multiprocess", "trainer.collector_workers=2",
+                                      "trainer.collector_sync=false", "trainer.total_frames=320"])
+    history = json.loads((run_dir / "history.json").read_text())
+    assert max(r["frames"] for r in history if "frames" in r) == 320
+    assert any("train/loss" in r for r in history)
+    assert 0.0 <= final["eval/success_rate"] <= 1.0
 
 
 @pytest.mark.slow

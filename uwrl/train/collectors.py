@@ -6,6 +6,7 @@ as the local collector's, so the trainers and the EpisodeTracker see one layout;
 by a signal is replaced and collection goes on. Settings and measurements: docs/scaling.md."""
 from __future__ import annotations
 
+import collections
 import contextlib
 import functools
 import sys
@@ -60,6 +61,22 @@ def make_collector(cfg, env, policy, total_frames: int, start_frames: int, **kwa
     return WorkerCollector(cfg, policy, total_frames, start_frames, kwargs)
 
 
+def tagged_async_collector(*args, **kwargs):
+    """TorchRL's asynchronous multi-process collector, remembering which worker delivered the last
+    batch (its iterator knows, its batches do not), so batches can be put back in env order."""
+    from torchrl.collectors import MultiAsyncCollector
+
+    class WorkerTaggedAsyncCollector(MultiAsyncCollector):
+        last_worker = -1
+
+        def _get_from_queue(self, timeout=None):
+            idx, j, out = super()._get_from_queue(timeout=timeout)
+            self.last_worker = idx
+            return idx, j, out
+
+    return WorkerTaggedAsyncCollector(*args, **kwargs)
+
+
 def _signalled(exitcode) -> bool:
     return exitcode is not None and exitcode < 0
 
@@ -81,6 +98,8 @@ class WorkerCollector:
         self.kind, self.workers = T.collector, int(T.collector_workers)
         self.frames_per_batch, self.num_envs = int(T.frames_per_batch), int(T.num_envs)
         self.sync_every, self.max_restarts = int(T.weight_sync_every), int(T.collector_restarts)
+        self.synchronous = bool(T.get("collector_sync", True))
+        self.pending: list[collections.deque] = []
         self.address = T.get("collector_address", "") or None
         self.cfg = OmegaConf.to_container(cfg, resolve=True)
         self.seed, self.exp = int(cfg.seed), cfg.exp_name
@@ -103,6 +122,16 @@ class WorkerCollector:
     def _build(self):
         remaining = self.total - self.frames
         random_frames = max(0, self.random_frames - self.frames)
+        if self.kind == "multiprocess" and not self.synchronous:
+            from torchrl.weight_update import MultiProcessWeightSyncScheme
+
+            self.pending = [collections.deque() for _ in range(self.workers)]
+            # endless: this class stops at total_frames, counting only the frames it has assembled
+            return tagged_async_collector(
+                self.env_fns(), self.policy, frames_per_batch=self.frames_per_batch // self.workers, total_frames=-1,
+                init_random_frames=random_frames, num_threads=torch.get_num_threads(),
+                weight_sync_schemes={"policy": MultiProcessWeightSyncScheme()},
+                auto_register_policy_transforms=False, **self.kwargs)
         if self.kind == "multiprocess":
             from torchrl.collectors import MultiSyncCollector
             from torchrl.weight_update import MultiProcessWeightSyncScheme
@@ -160,7 +189,7 @@ class WorkerCollector:
                 if sync:
                     self._check_alive()                 # a dead worker would never acknowledge the weights
                     self.inner.update_policy_weights_()
-                batch = next(it)
+                batch = next(it) if self.synchronous else self._assemble(it)
             except StopIteration:
                 break
             except Interrupted:                         # SIGINT/SIGTERM: the trainer checkpoints and exits
@@ -183,6 +212,15 @@ class WorkerCollector:
             yield batch                                 # the trainer learns from it; then the new weights go out
             sync = self.batches % self.sync_every == 0
         self.shutdown()
+
+    def _assemble(self, it):
+        """One [envs, T] batch from the asynchronous workers: the next pending batch of every worker,
+        stacked in worker order (env-major as the synchronous layout). A worker that is ahead
+        keeps collecting; its extra batches wait here for the others'."""
+        while not all(self.pending):
+            part = next(it)
+            self.pending[self.inner.last_worker].append(part)
+        return torch.cat([q.popleft() for q in self.pending], dim=0)
 
     def shutdown(self, *args, **kwargs) -> None:
         self._drop()

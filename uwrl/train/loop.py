@@ -43,6 +43,9 @@ class TrainerConfig:
     weight_sync_every: int = 1            # collector batches between pushes of the policy's weights to the workers
     collector_restarts: int = 3           # killed workers replaced per run before the run fails
     collector_address: str = ""           # collector=ray: an existing cluster (auto, host:port); empty: a local head
+    # multiprocess: true = TorchRL's synchronous collector (workers wait while this process learns);
+    # false = its asynchronous one (workers never wait; a batch may come from the previous weights)
+    collector_sync: bool = True
 
     def __post_init__(self) -> None:
         require(self.collector in ("local", "multiprocess", "ray"),
@@ -53,6 +56,9 @@ class TrainerConfig:
         require(self.num_envs % self.collector_workers == 0,
                 f"trainer.num_envs ({self.num_envs}) must be a multiple of trainer.collector_workers "
                 f"({self.collector_workers}): each worker steps num_envs/collector_workers envs")
+        require(self.collector_sync or self.collector == "multiprocess",
+                f"trainer.collector_sync=false needs worker processes (fix: trainer.collector=multiprocess, "
+                f"got {self.collector})")
         require(self.weight_sync_every >= 1 and self.collector_restarts >= 0,
                 "trainer.weight_sync_every must be >= 1 and trainer.collector_restarts >= 0")
         require(self.total_frames > 0, f"trainer.total_frames must be > 0 (got {self.total_frames}); set a positive budget")

@@ -34,6 +34,8 @@ class OnPolicyTrainerConfig(TrainerConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         # the curriculum sets the stage on this process's core; remote workers' cores would not follow
+        require(self.collector_sync, "trainer.collector_sync=false: on-policy updates need every batch from the "
+                "current weights (fix: trainer.collector_sync=true)")
         require(not self.curriculum.enabled or self.collector == "local",
                 f"trainer.collector={self.collector} with trainer.curriculum.enabled=true: the curriculum changes the "
                 f"stage of this process's env only (fix: trainer.collector=local, or trainer.curriculum.enabled=false)")
