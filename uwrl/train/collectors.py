@@ -1,6 +1,6 @@
 """Where a trainer's batches come from (``trainer.collector``): the envs stepped in this process
 (``local``, TorchRL's Collector), in worker processes (``multiprocess``, TorchRL's
-MultiSyncCollector) or in Ray actors (``ray``, TorchRL's RayCollector on the local head of
+MultiSyncCollector, or its MultiAsyncCollector with ``trainer.collector_sync=false``) or in Ray actors (``ray``, TorchRL's RayCollector on the local head of
 uwrl.tune.cluster or an existing cluster). Every kind yields batches shaped [envs, T], env-major
 as the local collector's, so the trainers and the EpisodeTracker see one layout; a worker killed
 by a signal is replaced and collection goes on. Settings and measurements: docs/scaling.md."""
