@@ -10,7 +10,7 @@ EPISODE ?=
 DATASET ?=
 RUNS  ?=
 
-.PHONY: help venv train sweep tune dataset eval replay bench depth-table obstacle-table test test-full clean
+.PHONY: help venv train sweep tune dataset eval replay bench depth-table obstacle-table arm-table test test-full clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -52,6 +52,9 @@ depth-table: $(STAMP)  ## depth methods on one test split (seed 000 Table 1): ma
 
 obstacle-table: $(STAMP)  ## closed-loop pipelines on the same test episodes (markdown, JSON, reward curves)
 	$(PY) -m uwrl.cli.obstacle_table $(ARGS)
+
+arm-table: $(STAMP)  ## every arm agent (random ... expert) on the test episodes of seed 002's A, B, C (markdown, JSON, curves)
+	$(PY) -m uwrl.cli.arm_table $(ARGS)
 
 test: $(STAMP)  ## fast test suite (CI), one worker per core
 	$(PY) -m pytest -n auto $(ARGS)
