@@ -128,8 +128,11 @@ class DAgger:
         else:
             self.low, self.high = spec.space.low.float(), spec.space.high.float()
             self.n_out, label_shape, label_dtype = int(np.prod(spec.shape)), tuple(spec.shape), np.float32
+        high = float(ospec.space.high.max()) if ospec.dtype.is_floating_point and hasattr(ospec.space, "high") else 1.0
+        # float images (a depth map in m) enter in [0, 1] of the spec's bound, as DQN's (algo.init_from moves weights between them)
+        scale = 1.0 / high if ospec.dtype.is_floating_point and len(shape) == 3 and 0 < high < float("inf") else 1.0
         self.net = build_q_network(cfg.network, in_shape, self.n_out, dueling=False, bf16=cfg.bf16,
-                                   channels_last=cfg.channels_last, hidden=cfg.hidden)
+                                   channels_last=cfg.channels_last, hidden=cfg.hidden, obs_scale=scale)
         self.optim = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
         np_dtype = torch.empty((), dtype=ospec.dtype).numpy().dtype
         seed = int(torch.randint(0, 2**31 - 1, ()).item())
