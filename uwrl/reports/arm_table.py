@@ -23,6 +23,7 @@ against frames and against wall time) into ``--out``.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -60,11 +61,16 @@ def latest_test_run(outputs: Path, exp: str) -> Path | None:
 
 def seed_task(agent: str) -> dict:
     """Agent ``agent``'s task settings as its seed experiment fixes them."""
+    return dict(_seed_task(agent))
+
+
+@functools.lru_cache(maxsize=None)
+def _seed_task(agent: str) -> tuple:
     from omegaconf import OmegaConf
 
     from uwrl.config import compose_config
 
-    return OmegaConf.to_container(compose_config([f"exp={SEED_EXP.format(x=agent)}"]).task, resolve=True)
+    return tuple(OmegaConf.to_container(compose_config([f"exp={SEED_EXP.format(x=agent)}"]).task, resolve=True).items())
 
 
 def _label(exp: str, label: str, run: Path) -> str:
