@@ -18,7 +18,10 @@ TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000", "algo.b
              "a2c": [], "policy_search": [], "random": [], "constant": [], "perception": [],
              "transmission_escape": [], "obstacle_planner": [], "arm_planner": [], "quad_expert": [],
              "dagger": ["algo.learning_starts=32", "algo.buffer_size=1000", "algo.beta_frames=128",
-                        "trainer.eval_every_frames=64", "+algo.expert_settings.rounds=1"]}
+                        "trainer.eval_every_frames=64"]}
+# a DAgger student's expert, by its name: one sweep round of the arm's credit field; the obstacle
+# wavefront on a 0.5 m grid (25x fewer cells than the 0.1 m default: ~0.05 s a scene, not ~1 s)
+TINY_EXPERT = {"arm_planner": ["+algo.expert_settings.rounds=1"], "obstacle_planner": ["+algo.expert_settings.cell=0.5"]}
 # the closed-loop obstacle task: a 128x96 camera (CtrlNet's four convolutions need 96 rows), 12 steps,
 # a sparse field (drawing and loading 90 obstacles per episode is most of a tiny run's time)
 TINY_OBSTACLE = ["sim.camera.width=128", "sim.camera.height=96", "task.max_steps=12", "sim.scene.density=1"]
@@ -94,7 +97,8 @@ def train_tiny(tmp_path, request, monkeypatch):
             tiny = [*tiny, *TINY_QUAD]
         if base.perception.name != "none" and base.trainer.name != "perception":   # a model in the loop
             tiny = [*tiny, f"perception.checkpoint={tiny_perception_checkpoint(base.perception.name, tmp_path)}"]
-        overrides = [f"exp={exp}", *tiny, *TINY_ALGO[base.algo.name], *extra]
+        expert = TINY_EXPERT[base.algo.expert] if base.algo.name == "dagger" else []
+        overrides = [f"exp={exp}", *tiny, *TINY_ALGO[base.algo.name], *expert, *extra]
         cfg = compose_cfg(overrides)
         d = run_dir or tmp_path / f"{exp}-{len(list(tmp_path.iterdir()))}"
         d.mkdir(parents=True, exist_ok=True)

@@ -90,6 +90,47 @@ class ArmCNNStride4(ArmCNN):
     layers = ((16, 8, 4), (32, 4, 2), (32, 3, 1))
 
 
+class ObstacleCNN(nn.Module):
+    """A small CNN for the obstacle field's 416x128 camera: a 2x2 average pool (208x64 over the
+    80 deg field of view: a 0.4 m pillar, the scene's thinnest, at 5 m still spans ~12 columns),
+    then conv 5x5/2 x16, 3x3/2 x32, 3x3/2 x64, 3x3/2 x64 (padding keeps a 13x4 grid of the image's
+    layout: where an obstacle is, left or right, is what the steering depends on). 13 M multiply-adds per frame against CtrlNet's 40 M: a batch-64
+    update on one CPU thread took 0.6 s against CtrlNet's 1.9 s (measured), and updates are what a
+    distillation of <= 30 min spends its time on."""
+
+    layers = ((16, 5, 2, 2), (32, 3, 2, 1), (64, 3, 2, 1), (64, 3, 2, 1))    # (channels, kernel, stride, pad)
+
+    def __init__(self, in_shape: tuple[int, ...]):
+        super().__init__()
+        mods, c_in = [nn.AvgPool2d(2)], in_shape[0]
+        for c_out, k, s, p in self.layers:
+            mods += [nn.Conv2d(c_in, c_out, k, s, p), nn.ReLU()]
+            c_in = c_out
+        self.net = nn.Sequential(*mods, nn.Flatten())
+        with torch.no_grad():
+            self.out_dim = int(self.forward(torch.zeros(1, *in_shape)).shape[1])
+
+    def prepare(self, x: torch.Tensor) -> torch.Tensor:
+        return x
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(self.prepare(x))
+
+
+class ObstacleCNNInverseDepth(ObstacleCNN):
+    """:class:`ObstacleCNN` on inverse depth ``k / (d + k)`` of the depth map ``d`` in units of the
+    far plane (as :class:`QNetwork` scales it), ``k`` = 1 m at the obstacle camera's 30 m far plane
+    (uwrl.sim.camera.CameraConfig.far): 0.5, 1, 2, 5, 30 m -> 0.67, 0.5, 0.33, 0.17, 0.03, where
+    d / far puts the 0.5-5 m that steering depends on into 0.017-0.17 and open water at 1."""
+
+    knee = 1.0 / 30.0
+
+    def prepare(self, x: torch.Tensor) -> torch.Tensor:
+        return self.knee / (x.clamp_min(0.0) + self.knee)
+
+
+NETWORKS.register("obstacle_cnn")(ObstacleCNN)
+NETWORKS.register("obstacle_cnn_invdepth")(ObstacleCNNInverseDepth)
 NETWORKS.register("nature_cnn")(NatureCNN)
 NETWORKS.register("arm_cnn_s4")(ArmCNNStride4)
 NETWORKS.register("arm_cnn")(ArmCNN)
