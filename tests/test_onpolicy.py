@@ -82,11 +82,13 @@ def test_an_algorithm_with_the_wrong_trainer_fails_in_one_line(tmp_path):
 
 @pytest.mark.slow
 def test_ppo_learns_to_approach_the_seed_waypoint(train_tiny):
-    """300 k frames without curriculum: the mean action ends well closer to (2, 2, 0) than the
-    2.83 m it started from, on random test waypoints too."""
+    """300 k frames without curriculum, at the best trial of the 16-trial search (docs/scaling.md:
+    lr 2.54e-3, clip 0.297, minibatch 1024): the mean action ends well closer to (2, 2, 0) than
+    the 2.83 m it started from, on random test waypoints too."""
     final, _ = train_tiny("auv_waypoint_ppo", extra=[
         "trainer.total_frames=300000", "trainer.num_envs=64", "trainer.frames_per_batch=8192",
-        "algo.minibatch_size=4096", "trainer.curriculum.enabled=false", "trainer.eval_every_frames=100000",
+        "algo.minibatch_size=1024", "algo.lr=0.00254", "algo.clip_epsilon=0.297",
+        "trainer.curriculum.enabled=false", "trainer.eval_every_frames=100000",
         "trainer.final_eval_episodes=100", "task.beta=0.5", "task.beta_max=3.0"])
     assert final["scenario/seed_test/final_distance"] < 1.0
     assert final["eval/final_distance"] < 1.2
