@@ -77,7 +77,7 @@ def test_bad_dataset_settings_fail_in_one_line(override, expect):
 def test_cli_errors_are_one_line(tiny_root, capsys):
     from uwrl.cli.dataset import main
 
-    for argv, expect in ((["root=x"], "no dataset given; known: tiny"), (["dataset=nosuch"], "unknown dataset 'nosuch'"),
+    for argv, expect in ((["root=x"], "no dataset given; known: quad_forest, quad_indoor, quad_tiny, tiny"), (["dataset=nosuch"], "unknown dataset 'nosuch'"),
                          (["dataset=tiny", f"root={tiny_root}", "dataset.train_scenes=3"], "overwrite=true"),
                          (["dataset=tiny", "workers=0"], "workers must be")):
         with pytest.raises(SystemExit) as e:

@@ -1,5 +1,6 @@
-# A few frames of the forest waypoint dataset for tests and smoke runs: 2 / 1 / 1 scenes x 2 sequences
-# x 6 frames at 8 Hz after 0.25 s of flight, the 128x96 camera, small chunks.
+# A few frames of the forest waypoint dataset for tests and smoke runs: 12 m forests (quad_forest's
+# density and trunks), 2 / 1 / 1 scenes x 2 sequences x 6 frames at 8 Hz after 0.25 s of flight, the
+# 128x96 camera, small chunks.
 defaults:
   - /schema/dataset/quadrotor@_here_
   - _self_
@@ -7,7 +8,7 @@ defaults:
 name: quad_tiny
 simulator: quadrotor
 sim:
-  scene: {kind: forest}
+  scene: {kind: forest, length: 12.0}
 train_scenes: 2
 val_scenes: 1
 test_scenes: 1

@@ -24,6 +24,12 @@ Sample (a dict; tensors are float32 unless noted)
     water, and plain ``water`` (str), ``water_index`` (int, into ``ds.waters``), ``split``,
     ``scene``, ``sequence``, ``frame``, ``time`` (s).
 
+    A quadrotor dataset (one camera, no water; :mod:`uwrl.data.quadrotor`) has ``rgb`` (its
+    render), ``depth``, ``hit``, ``K``, ``baseline`` 0, ``pose``, ``vehicle_pose``, ``action`` (7,)
+    the noisy waypoint flown after the frame, ``label`` (7,) the expert's waypoint (forward, right,
+    down m in the yaw frame + unit quaternion xyzw of the relative yaw), ``clearance`` () m and the
+    plain keys less the water's: a topic or field a file lacks is no key of its samples.
+
 A damaged scene file (cut short, a chunk failing its CRC, not the manifest's bytes or frames:
 :mod:`uwrl.data.integrity`) is refused with a one-line :class:`~uwrl.data.record.DatasetError`
 naming the file and the command that re-records it; ``on_damaged="skip"`` leaves such files (and
@@ -130,12 +136,18 @@ class McapDataset(Dataset):
         coeffs: dict[str, dict] = {}
         for e in self.entries:
             m = e["meta"]
-            ws = json.loads(m["waters"])
+            ws = json.loads(m.get("waters", "{}"))              # a backend without water records none
             coeffs.update(ws)
             names += [w for w in ws if w not in names]
-            self._meta.append({"K": np.array(json.loads(m["K"]), np.float32), "baseline": float(m["baseline"]),
+            self._meta.append({"K": np.array(json.loads(m["K"]), np.float32), "baseline": float(m.get("baseline", 0.0)),
                                "width": int(m["width"]), "height": int(m["height"]), "split": m["split"],
                                "channels": {int(k): tuple(v) for k, v in e["channels"].items()}})
+        self.topics = set.intersection(*({t for t, _ in m["channels"].values()} for m in self._meta))
+        for want_topic, what in ((F.IMAGE_CLEAN if image == "clean" else None, "image=clean needs the clean render"),
+                                 (F.IMAGE_RIGHT if mode == "stereo" else None, "mode=stereo needs the right camera")):
+            if want_topic is not None and want_topic not in self.topics:
+                raise DatasetError(f"McapDataset: {what} ({want_topic}), which {self.root} does not record "
+                                   f"(fix: image=underwater / mode=frame or triplet for a one-camera dataset)")
         sizes = {(m["width"], m["height"]) for m in self._meta}
         if len(sizes) > 1:
             raise DatasetError(f"{self.root}: files of different image sizes {sorted(sizes)} (fix: one dataset per McapDataset)")
@@ -152,7 +164,7 @@ class McapDataset(Dataset):
         for fid, e in enumerate(self.entries):
             for fr in e["frames"]:
                 self._all[(fid, fr["sequence"], fr["frame"])] = fr
-                if (split is None or fr["split"] == split) and (want is None or fr["water"] in want):
+                if (split is None or fr["split"] == split) and (want is None or fr.get("water") in want):
                     items.append((fid, fr))
         if int(gap) != gap or gap < 1:
             raise DatasetError(f"McapDataset: gap must be an integer >= 1 frames (got {gap!r}) (fix: gap=1)")
@@ -260,19 +272,13 @@ class McapDataset(Dataset):
         fid, fr = self.items[i]
         m = self._messages(fid, fr)
         depth = F.decode_distance(self._image(m[F.DEPTH]))
-        rng = F.decode_distance(self._image(m[F.RANGE]))
         hit = np.isfinite(depth)
         if self.no_hit != float("inf"):
             depth[~hit] = self.no_hit
-            rng[~hit] = self.no_hit
         vp = m[F.VEHICLE_POSE].pose
-        beta, A = self._water[fr["water"]]
         out = {
             "rgb": self._rgb_of(m),
-            "rgb_clean": _rgb(self._image(m[F.IMAGE_CLEAN])),
             "depth": torch.from_numpy(depth)[None],
-            "range": torch.from_numpy(rng)[None],
-            "transmission": torch.from_numpy(F.decode_transmission(self._image(m[F.TRANSMISSION])))[None],
             "hit": torch.from_numpy(hit)[None],
             "K": torch.from_numpy(self._meta[fid]["K"].copy()),
             "baseline": torch.tensor(self._meta[fid]["baseline"], dtype=torch.float32),
@@ -280,11 +286,25 @@ class McapDataset(Dataset):
             "vehicle_pose": torch.tensor([vp.position.x, vp.position.y, vp.position.z, vp.orientation.x,
                                           vp.orientation.y, vp.orientation.z, vp.orientation.w], dtype=torch.float32),
             "action": torch.tensor(fr["command"], dtype=torch.float32),
-            "beta": beta.clone(), "veiling_light": A.clone(),
-            "water": fr["water"], "water_index": self.waters.index(fr["water"]), "split": fr["split"],
-            "scene": int(fr["scene_seed"]), "sequence": int(fr["sequence"]), "frame": int(fr["frame"]),
-            "time": float(fr["time_s"]),
+            "split": fr["split"], "scene": int(fr["scene_seed"]), "sequence": int(fr["sequence"]),
+            "frame": int(fr["frame"]), "time": float(fr["time_s"]),
         }
+        if F.IMAGE_CLEAN in m:
+            out["rgb_clean"] = _rgb(self._image(m[F.IMAGE_CLEAN]))
+        if F.RANGE in m:
+            rng = F.decode_distance(self._image(m[F.RANGE]))
+            if self.no_hit != float("inf"):
+                rng[~hit] = self.no_hit
+            out["range"] = torch.from_numpy(rng)[None]
+        if F.TRANSMISSION in m:
+            out["transmission"] = torch.from_numpy(F.decode_transmission(self._image(m[F.TRANSMISSION])))[None]
+        if "water" in fr:
+            beta, A = self._water[fr["water"]]
+            out.update({"beta": beta.clone(), "veiling_light": A.clone(), "water": fr["water"],
+                        "water_index": self.waters.index(fr["water"])})
+        for key in ("label", "clearance"):              # a backend's per-frame targets
+            if key in fr:
+                out[key] = torch.tensor(fr[key], dtype=torch.float32)
         if self.mode == "stereo":
             out["rgb_right"] = _rgb(self._image(m[F.IMAGE_RIGHT]))
         elif self.mode == "triplet":

@@ -12,15 +12,18 @@ to the present yaw as a unit quaternion (x, y, z, w). The drone flies the label 
 (DART, Laskey et al. 2017): an Ornstein-Uhlenbeck process in the world frame, stationary std
 ``noise_std`` per axis and correlation time ``noise_tau``, added to the waypoint and held as the
 waypoint task's position carrot (``quad_waypoint``'s controller, speed cap ``speed``) for one frame
-period. So the drone leaves the expert's path and the labels of the frames it visits off the path
+period; where the drone, the noisy waypoint or the point halfway to it is nearer than
+``noise_clearance`` to a footprint, the noise is scaled down by that clearance / ``noise_clearance``
+(the expert's path passes trunks 0.25 m off, well inside the noise's reach). So
+the drone leaves the expert's path and the labels of the frames it visits off the path
 are the expert's corrections; the label is always the clean expert's, the flown waypoint is the
 frame's ``command``.
 
 A frame is the camera's RGB render and planar depth (nothing hit = 0 in png16), its calibration and
 pose, the vehicle pose and ``/uwrl/frame``: split, scene_seed, sequence, frame, time_s, ``label``
 (7), ``command`` (7, the waypoint flown after the frame), ``clearance`` (m, the horizontal gap
-between the collision cylinder and the nearest footprint), ``velocity`` (NED m/s) and
-``collision``. A contact, leaving the field or reaching the north line ends the sequence (counted
+between the collision cylinder and the nearest footprint), ``noise_gate`` (the noise's scale),
+``velocity`` (NED m/s) and ``collision``. A contact, leaving the field or reaching the north line ends the sequence (counted
 as a collision in the manifest in the first case).
 """
 from __future__ import annotations
@@ -59,6 +62,10 @@ class QuadDatasetSettings(DatasetSettings):
     noise_std: float = 0.3                # m, stationary std per axis of the setpoint noise (issue 16 §4, DART)
     noise_tau: float = 1.0                # s, its correlation time (estimate: the label's 1 s horizon, so a
                                           # deviation lasts about as long as the expert takes to correct it)
+    noise_clearance: float = 0.6          # m: closer to a footprint the noise is scaled by clearance / this
+                                          # (estimate: 2 noise_std, so a deviation reaches a surface only past
+                                          # 2 sigma; ungated, 4 of 8 forest sequences hit a trunk); 0 = ungated
+                                          # (noise_gate)
     start_clearance: float = 0.5          # m, a start's cylinder gap to every footprint (estimate: clear of
                                           # the expert's 0.31 m inflation and its 0.07 m grid bound)
     edge_margin: float = 1.0              # m, a start lies this far inside the field's east/west edges
@@ -89,7 +96,7 @@ class QuadDatasetSettings(DatasetSettings):
             v = getattr(self, k)
             need(finite(v) and v > 0, f"{k} must be a finite number > 0 (got {v!r}) "
                                       f"(fix: e.g. {k}={getattr(QuadDatasetSettings, k)})")
-        for k in ("noise_std", "start_clearance", "edge_margin"):
+        for k in ("noise_std", "noise_clearance", "start_clearance", "edge_margin"):
             v = getattr(self, k)
             need(finite(v) and v >= 0, f"{k} must be a finite number >= 0 (got {v!r}) "
                                        f"(fix: e.g. {k}={getattr(QuadDatasetSettings, k)})")
@@ -206,6 +213,18 @@ def noisy_waypoint(label: np.ndarray, noise_ned: np.ndarray, yaw: float, limit: 
     return out
 
 
+def noise_gate(core: _RecordingFlight, waypoint: np.ndarray, yaw: float, reach: float) -> float:
+    """The noise's scale: the smallest cylinder clearance at the drone, halfway to the noisy waypoint
+    and at it, over ``reach`` (1 at or beyond it; ``reach`` <= 0: always 1)."""
+    if reach <= 0:
+        return 1.0
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    f, r, d = waypoint[:3]
+    step = np.array([c * f - s_ * r, s_ * f + c * r, d])
+    gap = min(float(core.clearance((core.pos[0] + t * step)[None])[0]) for t in (0.0, 0.5, 1.0))
+    return min(1.0, max(0.0, gap / reach))
+
+
 def _meta(s: QuadDatasetSettings, split: str, index: int, seed: int, cam, scene_kind: str) -> dict[str, str]:
     dist_unit = "mm, 0 = nothing hit" if s.distance_encoding == "png16" else "m, inf = nothing hit"
     return {
@@ -258,7 +277,10 @@ def record_quad_scene(settings: QuadDatasetSettings, split: str, index: int, see
                 noise = rng.normal(0.0, s.noise_std, 3)                  # from the stationary distribution
                 for k in range(-warm, T):
                     label = expert.waypoints()[0]
-                    command = noisy_waypoint(label, noise, float(core.yaw[0]), limit)
+                    yaw = float(core.yaw[0])
+                    clearance = float(core.clearance()[0])
+                    gate = noise_gate(core, noisy_waypoint(label, noise, yaw, limit), yaw, s.noise_clearance)
+                    command = noisy_waypoint(label, gate * noise, yaw, limit)
                     if k >= 0:
                         t_ns = (1 + q * (T + 1) + k) * period_ns
                         out = sim.render()
@@ -271,7 +293,7 @@ def record_quad_scene(settings: QuadDatasetSettings, split: str, index: int, see
                         row = {"split": split, "scene_seed": int(seed), "sequence": q, "frame": k,
                                "time_s": round(float(sim.time), 6), "label": [float(v) for v in label],
                                "command": [float(v) for v in command],
-                               "clearance": round(float(core.clearance()[0]), 6),
+                               "clearance": round(clearance, 6), "noise_gate": round(gate, 6),
                                "velocity": [float(v) for v in core.vel[0]]}
                     _, _, _, _, info = core.step(command[None])
                     noise = decay * noise + kick * rng.normal(0.0, 1.0, 3)

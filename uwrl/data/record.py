@@ -142,9 +142,10 @@ def _totals(files: list[dict]) -> dict:
         c["scenes"] += 1
         for k in ("sequences", "frames", "collisions"):
             c[k] += f[k]
-        w = water_frames.setdefault(f["split"], {})
-        for name, n in f.get("water_frames", {}).items():
-            w[name] = w.get(name, 0) + n
+        if "water_frames" in f:
+            w = water_frames.setdefault(f["split"], {})
+            for name, n in f["water_frames"].items():
+                w[name] = w.get(name, 0) + n
     content = hashlib.sha256("".join(f"{f['path']} {f['sha256']}\n" for f in files).encode()).hexdigest()
     return {"counts": counts, "frames_total": sum(c["frames"] for c in counts.values()), "water_frames": water_frames,
             "content_hash": content, "bytes_total": sum(f["bytes"] for f in files)}
