@@ -14,7 +14,8 @@ It reads the scene's obstacle footprints and the drone's true pose from the task
    diagonal sqrt 2 cells), each edge costing its length times the mean cost per metre of its two cells
    (1 free, ``blocked_cost`` blocked, so the field is finite everywhere and a drone inside the
    inflation is led out), all cells relaxed at once (NumPy) until nothing changes.
-3. **Path**: steepest descent of the cost from the drone's cell to the north line, then shortcut
+3. **Path**: steepest descent of the cost (the neighbour with the largest drop per metre) from the
+   drone's cell to the north line, then shortcut
    (each point joined to the farthest later one in line of sight over free cells), extended
    ``lookahead`` past the line. Re-planned from the present position when the drone is more than
    ``replan_distance`` off it or its env was reset.
@@ -167,11 +168,13 @@ class ScenePlan:
         for _ in range(R * C):
             if self.goal_rows[i]:
                 break
-            best, nxt = self.cost[i, j], None
-            for di, dj in _MOVES:
+            best, nxt = 0.0, None      # the largest cost drop per metre: by the cost alone, a diagonal cell of
+            for di, dj in _MOVES:      # the same row as the straight one would tie, and in the open the path ran 45 deg
                 a, b = i + di, j + dj
-                if 0 <= a < R and 0 <= b < C and self.cost[a, b] < best:
-                    best, nxt = self.cost[a, b], (a, b)
+                if 0 <= a < R and 0 <= b < C:
+                    drop = (self.cost[i, j] - self.cost[a, b]) / math.hypot(di, dj)
+                    if drop > best:
+                        best, nxt = drop, (a, b)
             if nxt is None:
                 break
             i, j = nxt
