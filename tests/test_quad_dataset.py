@@ -103,6 +103,17 @@ def test_labels_are_the_expert_path_point_in_an_empty_field(tmp_path):
     assert np.array_equal(cmd[:, 3:], lab[:, 3:])
 
 
+def test_the_indoor_preset_records(tmp_path):
+    """quad_indoor's corridor (4 m wide: starts and the task's checks must fit it) records a clean sequence."""
+    base = settings_from(compose_cfg(["dataset=quad_indoor"])).to_dict()
+    s = settings_from({**base, "name": "quad_indoor_1", "train_scenes": 1, "val_scenes": 0, "test_scenes": 0,
+                       "sequences_per_scene": 1, "frames_per_sequence": 3, "warmup_s": 0.0})
+    man = record_dataset(s, tmp_path / "quad_indoor_1", progress=False)
+    assert man["frames_total"] == 3 and man["counts"]["train"]["collisions"] == 0
+    x = McapDataset(tmp_path / "quad_indoor_1")[0]
+    assert x["hit"].float().mean() > 0.8                    # walls, floor and ceiling; the end wall lies past 20 m
+
+
 SLOW = pytest.mark.slow          # a config composition each (~1 s): the issue's two cases in the fast suite
 
 

@@ -142,8 +142,10 @@ class QuadDatasetSettings(DatasetSettings):
             raise ValueError(f"dataset: sim: {str(e).splitlines()[0]}") from None
 
     def task_settings(self) -> QuadWaypointSettings:
-        """The waypoint task's settings the recording flies under: one waypoint per frame."""
-        return QuadWaypointSettings(policy_hz=self.rate_hz, altitude=self.altitude, speed_max=self.speed)
+        """The waypoint task's settings the recording flies under: one waypoint per frame (the starts
+        are the recorder's, :func:`sample_start`)."""
+        return QuadWaypointSettings(policy_hz=self.rate_hz, altitude=self.altitude, speed_max=self.speed,
+                                    start_east=0.0, start_yaw_deg=self.start_yaw_deg)
 
     def rig(self) -> dict[str, Any]:
         return {"airframe": self.sim_config().airframe, "mount": "forward-looking, the airframe's camera mount"}
