@@ -16,7 +16,7 @@ TINY = ["trainer.total_frames=256", "trainer.num_envs=4", "trainer.frames_per_ba
 # tests/test_train.py trains the bf16 + channels-last path once)
 TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000", "algo.bf16=false", "algo.channels_last=false"], "ppo": ["algo.minibatch_size=16"],
              "a2c": [], "policy_search": [], "random": [], "constant": [], "perception": [],
-             "transmission_escape": [], "obstacle_planner": [], "arm_planner": [], "quad_expert": [],
+             "transmission_escape": [], "obstacle_planner": [], "arm_planner": [], "quad_expert": [], "wpnet": [],
              "dagger": ["algo.learning_starts=32", "algo.buffer_size=1000", "algo.beta_frames=128",
                         "trainer.eval_every_frames=64"]}
 # a DAgger student's expert, by its name: one sweep round of the arm's credit field; the obstacle
@@ -91,12 +91,16 @@ def train_tiny(tmp_path, request, monkeypatch):
         if base.trainer.name == "perception":
             monkeypatch.setenv("UWRL_DATA_DIR", str(request.getfixturevalue("tiny_data_root")))
         tiny = {"evaluate": TINY_EVALUATE, "perception": TINY_PERCEPTION}.get(base.trainer.name, TINY)
+        if base.trainer.name == "perception" and base.dataset.simulator == "quadrotor":   # waypoint labels
+            tiny = [o for o in tiny if not o.startswith("dataset")] + ["dataset=quad_tiny"]
         if base.task.name == "underwater_obstacle":
             tiny = [*tiny, *TINY_OBSTACLE]
         elif base.task.name.startswith("quad_"):
             tiny = [*tiny, *TINY_QUAD]
         if base.perception.name != "none" and base.trainer.name != "perception":   # a model in the loop
             tiny = [*tiny, f"perception.checkpoint={tiny_perception_checkpoint(base.perception.name, tmp_path)}"]
+        if base.algo.name == "wpnet":                                   # a waypoint net in the loop
+            tiny = [*tiny, f"algo.checkpoint={tiny_perception_checkpoint('wpnet', tmp_path)}"]
         expert = TINY_EXPERT[base.algo.expert] if base.algo.name == "dagger" else []
         overrides = [f"exp={exp}", *tiny, *TINY_ALGO[base.algo.name], *expert, *extra]
         cfg = compose_cfg(overrides)

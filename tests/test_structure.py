@@ -99,7 +99,7 @@ def _string_literals(path: Path):
         yield tok.start[0], tok.string
 
 
-@pytest.mark.parametrize("name", ["geonet", "monodepth", "supervised_depth", "transmission_cnn"])
+@pytest.mark.parametrize("name", ["geonet", "monodepth", "supervised_depth", "transmission_cnn", "wpnet"])
 def test_a_perception_model_is_named_in_its_module_and_its_yaml_only(name):
     from uwrl.perception.models import MODELS
 

@@ -26,7 +26,7 @@ def first_numbers(run_dir: Path, metrics: dict) -> dict:
     history = json.loads((run_dir / "history.json").read_text()) if (run_dir / "history.json").exists() else []
     out = {k: [r[k] for r in history if k in r][:3] for k in _FIRST_KEYS}
     out = {k: v for k, v in out.items() if v}
-    for k in ("eval/mean_return", "eval/success_rate", "test/abs_rel", "test/transmission_mae"):
+    for k in ("eval/mean_return", "eval/success_rate", "test/abs_rel", "test/transmission_mae", "test/loss"):
         if isinstance(metrics.get(k), (int, float)):
             out[k] = metrics[k]
     return out
@@ -57,7 +57,7 @@ def test_every_experiment_smoke_runs(exp, train_tiny):
     metrics = json.loads((run_dir / "metrics.json").read_text())
     check_first_numbers(exp, first_numbers(run_dir, metrics))
     if compose_cfg([f"exp={exp}"]).trainer.name == "perception":   # a perception model: test-split metrics
-        assert "test/abs_rel" in metrics or "test/transmission_mae" in metrics
+        assert "test/abs_rel" in metrics or "test/transmission_mae" in metrics or "test/loss" in metrics
         for name in ("config.yaml", "run.mcap", "checkpoints/last.pt", "model.pt", "curves.png", "history.json"):
             assert (run_dir / name).exists(), name
         return

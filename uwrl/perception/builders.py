@@ -76,6 +76,9 @@ def build_perception(cfg: Any) -> Optional[PerceptionModel]:
     untrained); any other entry is called (``none``: None, raw observations)."""
     builder = PERCEPTION.get(cfg["name"] if isinstance(cfg, dict) else cfg.name)
     if isinstance(builder, type) and issubclass(builder, PerceptionNet):
+        if builder.output_kind not in ("depth", "transmission"):
+            raise ValueError(f"perception={builder.name} predicts a {builder.output_kind}, not a map for the observation "
+                             f"path (fix: algo={builder.name} with its checkpoint, and perception=none or a depth model)")
         ckpt = cfg.get("checkpoint") if isinstance(cfg, dict) else getattr(cfg, "checkpoint", None)
         return load_perception(builder.name, ckpt)
     return builder(cfg)

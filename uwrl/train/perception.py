@@ -9,13 +9,15 @@ What a run does, in order:
 2. Adam (``trainer.lr``, default the model's ``perception.lr``) on the train split, batches of
    ``trainer.batch_size`` (default ``perception.batch_size``) in a seeded order per epoch, each
    model fed what its ``compute_loss`` takes (GeoNet: triplets t-1, t, t+1 and K; MonoDepth:
-   stereo pairs; the supervised net: frames with depth; the transmission CNN: synthetic 16x16
+   stereo pairs; the supervised net: frames with depth; WPNet: frames or frame stacks with the
+   expert's waypoint label; the transmission CNN: synthetic 16x16
    patches ``I = J t + A (1 - t)`` from the clean renders with the frame's water's veiling light
    and/or the underwater frames with per-pixel transmission); ``train/loss`` every
    ``log_every_steps``, a tqdm bar;
 3. every epoch (or ``val_every_steps``): the val split scored (depth: Monodepth2's metrics with
    per-image median scaling for a monocular model, none for stereo / supervised ones; the
-   transmission CNN: MAE per water type) as ``val/...``, and ``checkpoints/last.pt`` (model,
+   transmission CNN: MAE per water type; a model without an image map: its own
+   ``evaluate_batches``) as ``val/...``, and ``checkpoints/last.pt`` (model,
    optimiser, step, RNG): ``resume=<run dir>`` continues from it;
 4. at the end: a monocular model's fixed scale factor, the median over training-split images of
    the per-image median ratio gt / pred (DESIGN.md §4; never ground truth at run time), the
@@ -200,6 +202,12 @@ def train_scale_factor(predict: Callable[[Tensor], Tensor], ds, indices: Sequenc
     return fixed_scale(ev.ratios), ev.ratios
 
 
+def _map_kind(kind: str) -> bool:
+    """Whether a model's output is an image map the trainer scores (depth, transmission); any other
+    model scores itself (``evaluate_batches``)."""
+    return kind in ("depth", "transmission")
+
+
 def dataset_hash_of(root) -> str:
     """A recorded dataset's identity: its manifest's config hash (12 characters)."""
     return str(json.loads((Path(root) / "manifest.json").read_text()).get("config_hash", ""))[:12]
@@ -250,11 +258,12 @@ class PerceptionTrainer(Trainer):
             print(f"uwrl: trainer=perception trains at the dataset's {hw[1]}x{hw[0]} "
                   f"(perception.height/width {P.width}x{P.height} apply to a checkpoint's users only)", file=sys.stderr)
         self.model = model = cls(settings)
+        self.train_ds = model.sample_dataset(self.train_ds)
         if T.bf16:
             autocast_networks(model)
         self.bs = bs = int(T.batch_size or settings.batch_size)
         self.lr = lr = float(T.lr or settings.lr)
-        self.opt = torch.optim.Adam(model.parameters(), lr=lr)
+        self.opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=float(getattr(settings, "weight_decay", 0.0)))
         self.spe = len(self.train_ds) // bs
         if self.spe == 0:
             raise ValueError(f"trainer.batch_size={bs} exceeds the {len(self.train_ds)} training samples of {D.name} "
@@ -262,8 +271,9 @@ class PerceptionTrainer(Trainer):
         self._total = int(T.total_steps) if T.total_steps > 0 else int(math.ceil(T.epochs * self.spe))
         self.camera = camera_of(self.train_ds) if cls.camera_keys else {}
         self.monocular, self.kind = bool(cls.monocular), cls.output_kind
-        self.validation_key = "val/abs_rel" if self.kind == "depth" else "val/transmission_mae"
-        self.val_ds = McapDataset(root, "val", "frame")
+        self.validation_key = {"depth": "val/abs_rel", "transmission": "val/transmission_mae"}.get(
+            self.kind, f"val/{getattr(cls, 'validation_metric', 'loss')}")
+        self.val_ds = model.sample_dataset(McapDataset(root, "val", "frame"))
         self.dataset_hash = dataset_hash_of(root)
         self.describe = {"dataset": D.name, "image": f"{hw[1]}x{hw[0]}", "model": name, "steps": self._total,
                          "batch_size": bs, "lr": lr, "epochs": round(self._total * bs / len(self.train_ds), 2),
@@ -339,6 +349,8 @@ class PerceptionTrainer(Trainer):
             ev, = evaluate_depth(lambda rgb: predict_depth(model, rgb, self.camera), self.val_ds, idx,
                                  ["median" if self.monocular else "none"], self.min_depth, self.max_depth, T.eval_batch_size)
             row = _depth_row("val", ev.result())
+        elif not _map_kind(self.kind):
+            row = {f"val/{k}": v for k, v in model.evaluate_batches(_frames(self.val_ds, idx, T.eval_batch_size, "", False)).items()}
         else:
             r = evaluate_transmission(model, self.val_ds, idx, T.eval_batch_size)
             row = {"val/transmission_mae": r["mae"], **{f"val/transmission_mae/{w}": v for w, v in r["per_water"].items()}}
@@ -375,9 +387,16 @@ def score_split(cfg, model, name: str, root, dataset_hash: str, camera: dict, sc
     cls = MODELS[name]
     model.eval()
     split = T.split
-    test_ds = McapDataset(root, split, "frame")
+    test_ds = model.sample_dataset(McapDataset(root, split, "frame"))
     idx = spaced(len(test_ds), T.test_images)
     final: dict[str, Any] = {}
+    if not _map_kind(cls.output_kind):             # a model that scores itself (WPNet: waypoint errors)
+        r = model.evaluate_batches(_frames(test_ds, idx, T.eval_batch_size, f"{split} metrics", progress))
+        final.update({f"{split}/{k}": v for k, v in r.items()})
+        final[f"{split}/images"] = len(idx)
+        final[f"{split}/frames_total"] = len(test_ds)
+        final[f"{split}/dataset_hash"] = dataset_hash
+        return final
 
     def predict(rgb: Tensor) -> Tensor:
         return predict_depth(model, rgb, camera)
@@ -433,7 +452,7 @@ def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: di
               "camera": {"width": int(seen.width), "height": int(seen.height), "K": np.asarray(seen.K, float).tolist()}}
     path = save_checkpoint(run.dir / "model.pt", model, scale_factor=scale, camera=camera or None, source=source, extra=extra)
     final["model"] = str(path)
-    _record_examples(run, model, McapDataset(root, split, "frame"), camera, scale, T.examples, step * bs,
+    _record_examples(run, model, model.sample_dataset(McapDataset(root, split, "frame")), camera, scale, T.examples, step * bs,
                      float(D.min_depth), float(D.max_depth))
     run.log(step * bs, {k: v for k, v in final.items() if isinstance(v, float)}, curve=False)
     run.finish(final, describe)
@@ -458,7 +477,10 @@ def _record_examples(run: Run, model, ds, camera: dict, scale: float | None, n: 
         rgb = s["rgb"][None]
         hit = s["hit"][0].numpy()
         im = {f"{TOPIC}/rgb": (s["rgb"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)}
-        if model.output_kind == "depth":
+        if not _map_kind(model.output_kind):       # the image and its depth, the model's errors as values
+            im[f"{TOPIC}/depth_gt"] = np.where(hit, s["depth"][0].numpy(), 0).astype(np.float32)
+            values.append(model.evaluate_batches([default_collate([s])]))
+        elif model.output_kind == "depth":
             pred = (model.predict(rgb, **camera) * (scale or 1.0))[0, 0].numpy().astype(np.float32)
             gt = np.where(hit, s["depth"][0].numpy(), 0).astype(np.float32)
             im[f"{TOPIC}/depth_gt"], im[f"{TOPIC}/depth_pred"] = gt, pred

@@ -1,6 +1,6 @@
 """Perception networks (plain ``nn.Module``s, no torchvision): the shared ResNet18 encoder,
 GeoNet (seed 000), the MonoDepth-style stereo baseline, seed 003's supervised depth net and
-seed 001's transmission CNN. ``MODELS`` maps each declared model's name to its class (read from
+WPNet, seed 001's transmission CNN. ``MODELS`` maps each declared model's name to its class (read from
 the registry, so a model declared later is in it too)."""
 from collections.abc import Mapping
 
@@ -13,6 +13,7 @@ from .resnet import BasicBlock, ResNet18Encoder
 from .settings import GeoNetSettings, MonodepthSettings, SupervisedDepthSettings, TransmissionCNNSettings
 from .supervised_depth import SupervisedDepthNet
 from .transmission import TransmissionCNN
+from .wpnet import WPNet, WPNetSettings
 
 
 
@@ -35,4 +36,5 @@ MODELS: Mapping[str, type[PerceptionNet]] = _DeclaredModels()
 
 __all__ = ["MODELS", "PerceptionNet", "perception_model", "ResNet18Encoder", "BasicBlock", "DepthNet", "PoseNet", "GeoNet",
            "disp_to_depth", "Monodepth", "stereo_disp_to_depth", "SupervisedDepthNet", "TransmissionCNN",
-           "GeoNetSettings", "MonodepthSettings", "SupervisedDepthSettings", "TransmissionCNNSettings"]
+           "GeoNetSettings", "MonodepthSettings", "SupervisedDepthSettings", "TransmissionCNNSettings",
+           "WPNet", "WPNetSettings"]

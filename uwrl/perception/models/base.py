@@ -26,7 +26,8 @@ class PerceptionNet(nn.Module):
     """Base of the registered perception models.
 
     * ``name``: the ``perception=<name>`` key; ``settings_cls``: its settings dataclass.
-    * ``output_kind`` / ``output_units``: ``depth`` in ``m`` or ``transmission`` in ``1``.
+    * ``output_kind`` / ``output_units``: ``depth`` in ``m`` or ``transmission`` in ``1`` (image maps
+      the observation path carries), or another kind (``waypoint``) a policy runs itself.
     * ``monocular``: depth known only up to scale (a fixed scale factor goes in the checkpoint).
     * ``compute_loss(**batch) -> (loss, {name: float})`` for the trainer, ``predict(rgb01, **camera)``
       for the user: (B, 3, H, W) RGB in [0, 1] → (B, 1, H, W) in ``output_units``
@@ -82,6 +83,15 @@ class PerceptionNet(nn.Module):
 
     def training_loss(self, **inputs: Any) -> tuple[Tensor, dict]:
         return self.compute_loss(**inputs)
+
+    def sample_dataset(self, ds: Any) -> Any:
+        """The training / scoring samples made from a frame dataset (default: its frames as they are)."""
+        return ds
+
+    def evaluate_batches(self, batches: Any) -> dict[str, float]:
+        """Metrics over collated batches, for a model whose output is no image map (the trainer scores
+        depth and transmission maps itself)."""
+        raise NotImplementedError(f"perception={self.name} has no metrics of its own (fix: define evaluate_batches)")
 
     def training_settings(self, trainer: Any) -> dict[str, Any]:
         """Trainer settings of this model worth printing beside its figures."""

@@ -1,0 +1,3 @@
+defaults:
+  - /schema/perception/wpnet@_here_
+  - _self_
