@@ -7,7 +7,8 @@ per environment frame, in one run; the underwater obstacle env (PyBullet + Fosse
 per process) steps/s without camera and with the camera at 416x128 and 84x84, one fresh render
 per control step, each against the bare ``getCameraImage`` call at the same size in the same
 run (interleaved with the env's steps, at the poses the env renders), and with 1 and 2
-environments in parallel processes. Every row names its settings and the machine, whose load
+environments in parallel processes; the pixel-DQN learner's updates/s and training frames/s per
+numeric variant (uwrl.bench.pixel_dqn, ``--pixel-dqn-only``). Every row names its settings and the machine, whose load
 average is recorded: on a machine shared with other jobs the rates, and the parallel scaling
 most, are not the machine's."""
 from __future__ import annotations

@@ -20,13 +20,17 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-closed-loop", action="store_true", help="no closed-loop control-rate rows")
     ap.add_argument("--closed-loop-only", action="store_true", help="the closed-loop control-rate rows only")
     ap.add_argument("--raycast-only", action="store_true", help="the raycast renderer rows only")
+    ap.add_argument("--skip-pixel-dqn", action="store_true", help="no pixel-DQN learner rows")
+    ap.add_argument("--pixel-dqn-only", action="store_true", help="the pixel-DQN learner rows only (uwrl.bench.pixel_dqn)")
     a = ap.parse_args(argv)
     if a.raycast_only:
         a.skip_closed_loop = a.skip_perception = a.skip_train = a.obstacle_only = True
     if a.closed_loop_only:
         a.skip_obstacle = a.skip_perception = a.skip_train = a.obstacle_only = True
+    if a.pixel_dqn_only:
+        a.skip_closed_loop = a.skip_obstacle = a.skip_perception = a.skip_train = a.obstacle_only = True
     load_before = [round(x, 2) for x in os.getloadavg()]
-    rows = [] if a.obstacle_only else bench_env() + bench_waypoint()
+    rows = [] if a.obstacle_only or a.pixel_dqn_only else bench_env() + bench_waypoint()
     if not a.skip_closed_loop and (a.closed_loop_only or not a.obstacle_only):
         rows += bench_closed_loop()
     if not a.skip_obstacle and not a.raycast_only:
@@ -44,6 +48,10 @@ def main(argv=None) -> int:
             r = bench_uwrl(n, fast)
             r["ratio_to_sb3"] = r["frames_per_s"] / sb3["frames_per_s"]
             rows.append(r)
+    if not a.skip_pixel_dqn and (a.pixel_dqn_only or not a.obstacle_only):
+        from uwrl.bench.pixel_dqn import bench_pixel_dqn
+
+        rows += bench_pixel_dqn()
     info = machine()
     info["load_avg_at_start"] = load_before   # other processes' load: the rates are only comparable when it is ~0
     a.out.parent.mkdir(parents=True, exist_ok=True)
@@ -51,13 +59,25 @@ def main(argv=None) -> int:
     print(f"\nuwrl bench on {info['cpu']} ({info['cores']} cores), torch {info['torch']}, "
           f"load average {load_before[0]} at start, {info['load_avg_1_5_15min'][0]} at end")
     print(f"  {'bench':<52} {'envs':>5} {'frames/s':>10} {'ratio':>7}")
-    for r in rows:
+    for r in [r for r in rows if "updates_per_s" not in r and "skipped" not in r]:
         ratio = next((r[k] for k in ("ratio_to_one_by_one", "ratio_to_sb3", "ratio_to_bare_render", "scaling_to_1",
                                           "ratio_to_fp32") if k in r), None)
         rate = r.get("frames_per_s", r.get("steps_per_s"))
         extra = (f"  ({r['steps_per_s_with_resets']:.0f}/s with its {r['episode_resets']} episode resets)"
                  if "steps_per_s_with_resets" in r else "")
         print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {rate:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}{extra}")
+    learner = [r for r in rows if "updates_per_s" in r or "skipped" in r]
+    if learner:
+        print(f"\n  {'pixel DQN learner (arm_dqn_a network)':<52} {'updates/s':>10} {'frames/s':>10} "
+              f"{'collect':>8} {'ratio':>7}")
+        for r in learner:
+            if "skipped" in r:
+                print(f"  {r['bench']:<52} skipped: {r['skipped']}")
+                continue
+            print(f"  {r['bench']:<52} {r['updates_per_s']:>10.1f} {r['frames_per_s']:>10.1f} "
+                  f"{r['collect_frames_per_s']:>8.0f} {r['ratio_to_fp32']:>6.2f}x")
+        print(f"  (frames/s: the training path at {learner[0].get('updates_per_frame', 0.25)} updates per frame; "
+              f"collect: the collector alone; ratio: updates/s to fp32)")
     print(f"written: {a.out}")
     return 0
 
