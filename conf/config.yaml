@@ -8,6 +8,7 @@ defaults:
   - algo: dqn
   - logger: mcap
   - dataset: null
+  - randomize: none                # domain randomisation per episode (conf/randomize/)
   - optional exp: null
   - launcher: joblib               # ray | submitit_local (conf/launcher/)
 

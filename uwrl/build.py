@@ -9,6 +9,7 @@ from uwrl.envs.perceived import PerceivedCore
 from uwrl.envs.torchrl_env import BatchedTorchEnv
 from uwrl.perception.builders import build_perception
 from uwrl.registry import ALGOS, SIMS, TASKS
+from uwrl.sim.randomize import randomization_of
 
 
 def job_threads(cfg) -> int:
@@ -53,8 +54,14 @@ def make_task_core(cfg, num_envs: int, seed: int):
     """The batched task core (NumPy) for ``num_envs`` parallel episodes, without perception."""
     sim_cfg = typed(cfg.sim, "sim")
     threads = getattr(sim_cfg, "render_threads", 0) or job_threads(cfg)
-    return TASKS.get(cfg.task.name)(typed(cfg.task, "task"), make_sims(cfg, num_envs, sim_cfg), num_envs, seed,
-                                     threads)
+    core = TASKS.get(cfg.task.name)(typed(cfg.task, "task"), make_sims(cfg, num_envs, sim_cfg), num_envs, seed,
+                                    threads)
+    randomize = randomization_of(cfg)
+    if randomize.active:
+        if not hasattr(core, "set_domain"):
+            raise ValueError(f"task={cfg.task.name} has no domain randomisation (fix: randomize=none, or an underwater task)")
+        core.set_domain(randomize)
+    return core
 
 
 def make_observer(cfg, core):

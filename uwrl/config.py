@@ -22,6 +22,7 @@ from uwrl.device import resolve_device
 from uwrl.paths import CONF_DIR, plugin_conf_dirs, plugin_modules
 from uwrl.registry import GROUP_REGISTRIES
 from uwrl.schemas import schema_of, schemas  # noqa: F401  (schema_of: for the config's users)
+from uwrl.sim.randomize import DomainRandomization
 
 
 @dataclass
@@ -38,6 +39,7 @@ class RootConfig:
     trainer: Any = MISSING
     logger: Any = MISSING
     dataset: Any = None                   # a perception dataset (conf/dataset/); null = none
+    randomize: Any = None                 # domain randomisation (conf/randomize/); none = off
 
     def __post_init__(self) -> None:
         require(0 <= self.seed < 1_000_000, f"seed must be in the train range 0..999999 (got {self.seed})")
@@ -50,6 +52,7 @@ def register_schemas() -> None:
     """Store every schema in Hydra's ConfigStore (again after a component is declared late)."""
     cs = ConfigStore.instance()
     cs.store(group="schema", name="root", node=RootConfig)
+    cs.store(group="schema/randomize", name="domain", node=DomainRandomization)
     for group, items in schemas().items():
         for name, node in items.items():
             trainer = GROUP_REGISTRIES["algo"].entry(name).info.get("trainer") if group == "algo" else None

@@ -76,6 +76,7 @@ from uwrl.envs.actions import discrete_action
 from uwrl.envs.sims import per_env_sims
 from uwrl.registry import TASKS
 from uwrl.sim.frames import quat_to_rotmat
+from uwrl.sim.randomize import DOMAIN_STREAM, DomainRandomization, DomainSampler, PlayedDraws
 from uwrl.sim.scenes import Scene, _counts
 from uwrl.sim.underwater import UnderwaterConfig, UnderwaterSim, make_underwater
 from uwrl.splits import SPLITS
@@ -311,7 +312,26 @@ class ObstacleBatch:
         self.made_good = np.zeros(self.n)
         self.path_length = np.zeros(self.n)
         self._ready = np.zeros(self.n, bool)
+        self.domain: DomainSampler | None = None     # set_domain: per-episode draws of water, vehicle, current ...
+        self.domain_draws: list[dict | None] = [None] * self.n
         self.seed(seed)
+
+    def set_domain(self, randomization: DomainRandomization) -> None:
+        """Randomise each episode (uwrl.sim.randomize) around the sims' configured water, optics and
+        vehicle; the draw of env i's episode comes from its scene seed, so the same seed replays it."""
+        sim0 = self.sims[0]
+        self.domain = DomainSampler(randomization, sim0.params, sim0.water, sim0.optics) if randomization.active else None
+        self._domain_nominal = [np.array(sim.current.mean[0]) for sim in self.sims]
+        self.domain_played = PlayedDraws()      # env 0's, for the trainer's episode records
+
+    def _draw_domain(self, i: int, scene_seed: int) -> None:
+        d, sim = self.domain, self.sims[i]
+        draw = d.draw(np.random.default_rng([int(scene_seed), DOMAIN_STREAM]))
+        sim.set_conditions(water=d.water_of(draw), optics=d.optics_of(draw), params=d.vehicle_of(draw),
+                           current_mean=self._domain_nominal[i] + d.current_of(draw))
+        self.domain_draws[i] = draw
+        if i == 0:
+            self.domain_played.reset(draw)
 
     # -- seeding --------------------------------------------------------------------------------
     def seed(self, seed: int) -> None:
@@ -390,10 +410,14 @@ class ObstacleBatch:
                 seed = scene_seed(self._seed, i, self.episode[i], self.n)
                 self.episode[i] += 1
                 sim.current.rng = np.random.default_rng([seed, 1])     # the Gauss-Markov current, per scene
+                if self.domain is not None:
+                    self._draw_domain(i, seed)
                 sim.reset(seed=seed, eta=self._start_eta())
             else:
                 seed = sc.seed
                 sim.current.rng = np.random.default_rng([int(seed), 2])
+                if self.domain is not None:
+                    self._draw_domain(i, seed)
                 sim.reset(scene=sc, eta=self._start_eta())
             self.scene_seeds[i] = seed
             if self.s.privileged:
@@ -458,6 +482,8 @@ class ObstacleBatch:
         if not self._ready.all():
             raise _err(f"step before reset in env rows {np.flatnonzero(~self._ready)[:8].tolist()} (fix: call reset() first)")
         surge, yaw, heave = self._commands(action)
+        if self.domain is not None:
+            self.domain_played.step()
         s, sc, dt = self.s, self.cfg.scene, self.control_period
         if heave is None:
             thr = self.controller(self.eta, self.nu, surge, yaw, depth=self.hold_depth)
@@ -546,6 +572,8 @@ class ObstacleBatch:
             "success": f"made good {self.success_distance:g} m (the field's north edge is {self.far_edge:g} m away) "
                        f"without collision or escape",
         })
+        if self.domain is not None:
+            out["randomize"] = self.domain.describe()
         return out
 
     def close(self) -> None:

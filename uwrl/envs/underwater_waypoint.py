@@ -51,6 +51,7 @@ from uwrl.registry import TASKS
 from uwrl.sim.current import CurrentModel
 from uwrl.sim.frames import quat_to_rotmat, wrap_angle
 from uwrl.sim.hydrodynamics import FossenModel
+from uwrl.sim.randomize import DOMAIN_STREAM, DomainRandomization, DomainSampler, PlayedDraws
 from uwrl.sim.vehicles import VehicleParams, load_vehicle
 
 __all__ = [
@@ -225,12 +226,42 @@ class WaypointBatch:
         self.steps = np.zeros(self.n, np.int64)
         self.dist = np.zeros(self.n, np.float32)
         self.obs = np.zeros((self.n, OBS_SIZE), np.float32)
+        self.domain: DomainSampler | None = None    # set_domain: per-episode vehicle and current draws
+        self.domain_draws: list[dict | None] = [None] * self.n
 
     def seed(self, seed: int) -> None:
-        """One generator for everything random in the task (waypoints, starts, the current)."""
+        """One generator for everything random in the task (waypoints, starts, the current); the domain
+        draws have their own stream of the same seed, so they move no waypoint."""
         self.rng = np.random.default_rng(seed)
+        self.domain_rng = np.random.default_rng([int(seed), DOMAIN_STREAM])
         if getattr(self, "model", None) is not None and self.model.current is not None:
             self.model.current.rng = self.rng
+
+    def set_domain(self, randomization: DomainRandomization) -> None:
+        """Randomise the vehicle and the current of every episode (uwrl.sim.randomize; the task renders
+        no camera, so water, light and camera ranges are recorded as not applied)."""
+        self.domain = DomainSampler(randomization, self.params) if randomization.active else None
+        self.domain_played = PlayedDraws()      # env 0's, for the trainer's episode records
+        if self.domain is not None and "current" in self.domain.applied and self.model.current is None:
+            s = self.s
+            self.model.current = CurrentModel(self.n, mean=s.current_mean, std=s.current_std, tau=s.current_tau,
+                                              rng=self.rng)
+
+    def _draw_domain(self, idx: np.ndarray) -> None:
+        d = self.domain
+        draws = [d.draw(self.domain_rng) for _ in idx]
+        if "vehicle" in d.applied:
+            damping = [d.damping_of(x) for x in draws]
+            self.model.vary(idx, mass_scale=[x["mass_scale"] for x in draws],
+                            damping_linear=np.array([lin for lin, _ in damping]),
+                            damping_quadratic=np.array([quad for _, quad in damping]),
+                            thrust_scale=[x["thrust_scale"] for x in draws])
+        if "current" in d.applied:
+            self.model.current.mean[idx] = np.asarray(self.s.current_mean) + np.array([d.current_of(x) for x in draws])
+        for i, x in zip(idx, draws):
+            self.domain_draws[i] = x
+        if idx.size and idx[0] == 0:
+            self.domain_played.reset(draws[0])
 
     # -- curriculum ---------------------------------------------------------------------------
     def set_stage(self, beta: float | None = None, beta_max: float | None = None, **settings) -> None:
@@ -330,6 +361,8 @@ class WaypointBatch:
             if not (np.isfinite(wp).all() and np.isfinite(eta).all()):
                 raise _err("reset waypoints/start must be finite (fix: give NED metres and radians)")
             self.waypoint[idx] = wp
+            if self.domain is not None:
+                self._draw_domain(idx)
             self.model.reset(eta, nu, idx=None if mask is None else idx)
             self.steps[idx] = 0
             self._observe()
@@ -355,6 +388,8 @@ class WaypointBatch:
 
     def step(self, action: np.ndarray):
         a = self._check_action(action)
+        if self.domain is not None:
+            self.domain_played.step()
         self.model.step(a)
         self.steps += 1
         obs = self._observe()
@@ -387,8 +422,11 @@ class WaypointBatch:
                 "/auv/waypoint": p[None, 7:10].astype(np.float32)}
 
     def describe(self) -> dict:
-        return {**asdict(self.s), "observation": f"goal displacement ({self.s.displacement_frame} frame), roll/pitch/yaw, "
-                                                 f"body velocities u v w p q r"}
+        out = {**asdict(self.s), "observation": f"goal displacement ({self.s.displacement_frame} frame), roll/pitch/yaw, "
+                                                f"body velocities u v w p q r"}
+        if self.domain is not None:
+            out["randomize"] = self.domain.describe()
+        return out
 
 
 class UnderwaterWaypointEnv(gym.Env):

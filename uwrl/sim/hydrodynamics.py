@@ -208,6 +208,7 @@ class FossenModel:
         self._one = (float(self._m), tuple(self._rg.tolist()), rows(self._Ib), rows(self._MA), rows(self._Minv_T.T),
                      float(self._W - self._B), tuple((self._W * self._rg - self._B * self._rb).tolist()),
                      tuple(self._dl.tolist()), tuple(self._dq.tolist()))
+        self._rows = None     # per-vehicle variation (vary): (mass scale (n, 1), M^-T (n, 6, 6), thrust scale (n, 1))
         # state
         self._pos = np.zeros((self.n, 3))
         self._quat = np.zeros((self.n, 4))
@@ -279,20 +280,48 @@ class FossenModel:
         """(n, 3) current in world NED (m/s); zeros without a current model."""
         return np.zeros((self.n, 3)) if self.current is None else self.current.velocity.copy()
 
+    def vary(self, idx, mass_scale=None, damping_linear=None, damping_quadratic=None, thrust_scale=None) -> None:
+        """Per-vehicle parameters for rows ``idx`` (domain randomisation, uwrl.sim.randomize): mass, inertia
+        and displaced volume times ``mass_scale`` (k,) (so W - B scales with the mass), damping magnitudes
+        (k, 6), thrust times ``thrust_scale`` (k,); the same vehicle as ``uwrl.sim.randomize.vary_params``
+        builds. Other rows keep theirs. Once varied, :meth:`accel` takes the model's n rows."""
+        if self._rows is None:
+            self._rows = (np.ones((self.n, 1)), np.broadcast_to(self._Minv_T, (self.n, 6, 6)).copy(), np.ones((self.n, 1)))
+            self._dl = np.broadcast_to(self._dl, (self.n, 6)).copy()
+            self._dq = np.broadcast_to(self._dq, (self.n, 6)).copy()
+        rows = np.arange(self.n)[idx]
+        scale, minv, thrust = self._rows
+        if mass_scale is not None:
+            s = np.broadcast_to(np.asarray(mass_scale, np.float64), rows.shape)
+            scale[rows, 0] = s
+            minv[rows] = np.linalg.inv(s[:, None, None] * self._MRB + self._MA).transpose(0, 2, 1)
+        if damping_linear is not None:
+            self._dl[rows] = damping_linear
+        if damping_quadratic is not None:
+            self._dq[rows] = damping_quadratic
+        if thrust_scale is not None:
+            thrust[rows, 0] = thrust_scale
+
     # -------------------------------------------------------------- dynamics
     def _accel_R(self, R: np.ndarray, nu: np.ndarray, tau: np.ndarray, vc: np.ndarray | None) -> np.ndarray:
+        crb = coriolis_rb(self._m, self._rg, self._Ib, nu)
+        if self._rows is not None:    # C_RB and g are linear in (m, I, V): the row's scale times the file's
+            crb = crb * self._rows[0]
         if vc is None:
             nu_r = nu
-            rhs = tau - coriolis_rb(self._m, self._rg, self._Ib, nu)
+            rhs = tau - crb
         else:
             vcb = np.einsum("nji,nj->ni", R, vc)
             nu_r = nu.copy()
             nu_r[:, :3] -= vcb
-            rhs = tau - coriolis_rb(self._m, self._rg, self._Ib, nu)
+            rhs = tau - crb
             rhs = rhs + self._current_inertia(nu, vcb)
         rhs = rhs - coriolis_added(self._MA, nu_r) - damping(self._dl, self._dq, nu_r)
-        rhs = rhs - restoring(self._W, self._B, self._rg, self._rb, R)
-        return rhs @ self._Minv_T
+        if self._rows is None:
+            rhs = rhs - restoring(self._W, self._B, self._rg, self._rb, R)
+            return rhs @ self._Minv_T
+        rhs = rhs - restoring(self._W, self._B, self._rg, self._rb, R) * self._rows[0]
+        return np.einsum("ni,nij->nj", rhs, self._rows[1])
 
     def _current_inertia(self, nu: np.ndarray, vcb: np.ndarray) -> np.ndarray:
         """M_A nu_c_dot, nu_c_dot = (-w x v_c_body, 0) for a current constant in the world: the
@@ -408,6 +437,8 @@ class FossenModel:
         """
         cmd = self._as_batch(thruster_cmd, self.n_thrusters, "thruster_cmd")
         f_cmd = self.thrusters.thrust_curve(cmd)
+        if self._rows is not None:
+            f_cmd = f_cmd * self._rows[2]
         if self.thrusters.advance_speed_max is not None:   # thrust loss with advance speed, held over the period
             nu_r = self._nu.copy()
             if self.current is not None:

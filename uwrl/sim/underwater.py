@@ -45,10 +45,10 @@ from .camera import Camera, CameraConfig
 from .current import CurrentModel
 from .frames import euler_to_quat, quat_ned_to_pybullet, quat_to_euler, quat_to_rotmat, rotmat_to_quat
 from .hydrodynamics import FossenModel, check_rates
-from .optics import CHANNELS, OpticsConfig, UnderwaterImager, load_water, to_uint8, transmission, underwater
+from .optics import CHANNELS, OpticsConfig, UnderwaterImager, WaterType, load_water, to_uint8, transmission, underwater
 from .raycast import BACKENDS, RENDERERS, RaycastGeometry, RaycastRenderer
 from .scenes import Scene, SceneConfig, build_in_pybullet, generate_scene
-from .vehicles import load_vehicle
+from .vehicles import VehicleParams, load_vehicle
 
 __all__ = ["UnderwaterConfig", "UnderwaterSim", "make_underwater"]
 
@@ -192,6 +192,7 @@ class UnderwaterSim:
                           else None)
         self.raycast_geometry: RaycastGeometry | None = None
         self.water = load_water(cfg.water)
+        self.optics = cfg.optics          # this sim's (set_conditions changes it; cfg is shared by all envs)
         self._imager = UnderwaterImager(self.water, cfg.optics, self.camera.height, self.camera.width)
         self._depth_buf = np.empty((self.camera.height, self.camera.width), np.float32)
         self._range_buf = np.empty((self.camera.height, self.camera.width), np.float32)
@@ -250,6 +251,32 @@ class UnderwaterSim:
         self.current.reset()
         self.time = 0.0
         self.set_state(eta, nu)
+
+    def set_conditions(self, water: WaterType | None = None, optics: OpticsConfig | None = None,
+                       params: VehicleParams | None = None, current_mean=None) -> None:
+        """Another water, optics, vehicle (same thrusters and hull) or current mean (NED m/s) for this
+        sim alone (domain randomisation, uwrl.sim.randomize); None keeps each. Call before ``reset``:
+        the vehicle's body takes the new mass now, the current's random part is redrawn at the reset."""
+        if water is not None or optics is not None:
+            self.water = self.water if water is None else water
+            self.optics = self.optics if optics is None else optics
+            self._imager = UnderwaterImager(self.water, self.optics, self.camera.height, self.camera.width)
+        if params is not None:
+            if params.n_thrusters != self.thrusters.n or np.any(params.r_g != self.params.r_g):
+                raise ValueError("underwater: set_conditions keeps the thrusters and the CG (fix: vary mass, damping "
+                                 "and thrust only)")
+            self.params = params
+            self.model = FossenModel(params, n=1, physics_hz=self.cfg.physics_hz, control_hz=self.cfg.control_hz)
+            self.thrusters = self.model.thrusters
+            self._a_full = self.thrusters.decay(self.dt)
+            self._a_pow = self._a_full[None] ** np.arange(self.substeps + 1)[:, None]
+            self._BT = self.thrusters.B.T.copy()
+            self._I_diag = np.diag(params.inertia).copy()
+            if self.vehicle_id >= 0:
+                self._p.changeDynamics(self.vehicle_id, -1, mass=params.mass, localInertiaDiagonal=self._I_diag.tolist(),
+                                       physicsClientId=self.client)
+        if current_mean is not None:
+            self.current.mean[:] = np.asarray(current_mean, np.float64).reshape(3)
 
     def set_state(self, eta, nu=None) -> None:
         """Teleport the vehicle: eta (6,) NED + ZYX Euler of CO, nu (6,) body FRD (default zero)."""
@@ -407,7 +434,7 @@ class UnderwaterSim:
         if self.raycaster is not None:
             return self._render_raycast(p_co, q)
         out = self.camera.render(self.client, p_co, q)
-        uw = underwater(out["rgb"], out["range"], self.water, self.cfg.optics, self._optics_rng, hit=out["hit"],
+        uw = underwater(out["rgb"], out["range"], self.water, self.optics, self._optics_rng, hit=out["hit"],
                         camera_depth=self.camera.center_depth(p_co, q), ray_down=self.camera.ray_down(q),
                         unit_rays=self.camera.unit_rays)
         out["underwater"] = to_uint8(uw["image"])
@@ -422,7 +449,7 @@ class UnderwaterSim:
         if not self.cfg.camera.segmentation:
             del out["segmentation"]
         t = transmission(out["range"], self.water.beta_D)          # range = inf where nothing is hit: t = 0
-        out["transmission"] = t[..., CHANNELS[self.cfg.optics.reference_channel]]
+        out["transmission"] = t[..., CHANNELS[self.optics.reference_channel]]
         out["transmission_rgb"] = t
         out["transmission_backscatter_rgb"] = transmission(out["range"], self.water.beta_B)
         out["K"] = self.camera.K.copy()

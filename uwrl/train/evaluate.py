@@ -145,7 +145,9 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     bar.close()
     wall = time.perf_counter() - t0
     success = flags.get("success", np.zeros(n, bool))
-    episodes = [ep.end(ret[i], success[i], seed_split=split, index=i) for i, ep in enumerate(kept)]
+    draws = getattr(core, "domain_draws", None) or [None] * n      # each env's episode conditions (randomize=)
+    episodes = [ep.end(ret[i], success[i], seed_split=split, index=i, **({"domain": draws[i]} if draws[i] else {}))
+                for i, ep in enumerate(kept)]
     metrics = {"success_rate": float(success.mean()), "mean_return": float(ret.mean()),
                "mean_length": float(length.mean()), "control_hz": float(length.sum()) / max(wall, 1e-9)}
     for k, v in finals.items():

@@ -97,9 +97,11 @@ class EpisodeTracker:
     """Returns/successes of finished training episodes, and env 0's episodes for recording."""
 
     def __init__(self, n: int, record_fraction: float, seed: int, obs_key: str, camera_frame=None,
-                 obs_keys: list[str] | None = None):
+                 obs_keys: list[str] | None = None, domain=None):
         """``camera_frame(obs row) -> image`` (the core's) when the task has a camera, else None;
-        ``obs_keys``: the keys of a ``Dict`` observation (a row is then a dict, as in evaluation)."""
+        ``obs_keys``: the keys of a ``Dict`` observation (a row is then a dict, as in evaluation);
+        ``domain``: env 0's played draws (``randomize=``, uwrl.sim.randomize.PlayedDraws), or None."""
+        self.domain = domain
         self.obs_keys = list(obs_keys) if obs_keys else None
         self.ret = np.zeros(n)
         self.success = np.zeros(n, bool)
@@ -132,10 +134,11 @@ class EpisodeTracker:
                 ep.step(batch["action"][0, t].tolist(), reward[0, t], done[0, t],
                         batch["action_value"][0, t].numpy() if has_q else None)
             if done[0, t]:
+                draw = self.domain.pop() if self.domain is not None else None
                 if ep is not None:
                     o = self._row(batch["next"], t)
                     ep.state(batch["next", "pose"][0, t].numpy(), frame=self.frame(o) if self.camera else None)
-                    finished.append(ep.end(self.ret[0], self.success[0]))
+                    finished.append(ep.end(self.ret[0], self.success[0], **({"domain": draw} if draw else {})))
                 self.current = self._new()
             self.ret[done[:, t]] = 0
             self.success[done[:, t]] = False
@@ -401,7 +404,9 @@ class FrameTrainer(Trainer):
         space = self.core.observation_space
         self.tracker = EpisodeTracker(self.T.num_envs, self.cfg.logger.train_episode_fraction, self.cfg.seed,
                                       self.env.obs_key, self.core.camera_frame if self.camera_topic else None,
-                                      obs_keys=list(space.spaces) if isinstance(space, gym.spaces.Dict) else None)
+                                      obs_keys=list(space.spaces) if isinstance(space, gym.spaces.Dict) else None,
+                                      domain=getattr(self.core, "domain_played", None)
+                                      if getattr(self.T, "collector", "local") == "local" else None)
         self.settings = self.core.describe()     # the configured task (evaluations use it)
 
     def log_row(self, seconds: float, advanced: int) -> dict:

@@ -269,7 +269,7 @@ class Run:
         dt = 1_000_000  # 1 ms per step on the log clock; episodes never overlap in log time
         t = max(time.time_ns(), self._log_end + dt)
         self._log_end = t + (n_steps + 1) * dt
-        rec.begin_episode(eid, kind, {"frames": frames, **{k: ep[k] for k in ("seed_split", "index") if k in ep}},
+        rec.begin_episode(eid, kind, {"frames": frames, **{k: ep[k] for k in ("seed_split", "index", "domain") if k in ep}},
                           log_time_ns=t)
         for topic, boxes in (ep.get("scene") or {}).items():   # static geometry, once, at the first step
             rec.boxes(topic, t + dt, boxes[:, :3], boxes[:, 7:10], boxes[:, 3:7], boxes[:, 10:14])
