@@ -2,6 +2,7 @@
 
 * :mod:`uwrl.data.settings` -- what a dataset is (the ``dataset`` config group's schema);
 * :mod:`uwrl.data.record` -- recording under a scripted policy, the manifest, ``ensure_dataset``;
+* :mod:`uwrl.data.underwater`, :mod:`uwrl.data.quadrotor` -- the backends' parts (rig, policy, frame);
 * :mod:`uwrl.data.format` -- the on-disk layout (topics, metadata, encodings);
 * :mod:`uwrl.data.index` -- the cached random-access index;
 * :mod:`uwrl.data.dataset` -- ``McapDataset``, the torch ``Dataset`` (frames, triplets, stereo pairs).

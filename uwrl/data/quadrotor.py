@@ -148,7 +148,8 @@ class QuadDatasetSettings(DatasetSettings):
                                     start_east=0.0, start_yaw_deg=self.start_yaw_deg)
 
     def rig(self) -> dict[str, Any]:
-        return {"airframe": self.sim_config().airframe, "mount": "forward-looking, the airframe's camera mount"}
+        return {"airframe": self.sim_config().airframe,
+                "mount_position_frd": [float(v) for v in self.camera_config().mount_position]}
 
     def content_config(self) -> dict[str, Any]:
         """The neutral content plus the airframe's numbers and the controller's gains (a changed
@@ -303,7 +304,8 @@ def record_quad_scene(settings: QuadDatasetSettings, split: str, index: int, see
                     if k >= 0:
                         rec.frame(t_ns, {**row, "collision": hit})
                         frames += 1
-                        sequences += k == 0
+                        if k == 0:
+                            sequences += 1
                         if on_frame is not None:
                             on_frame()
                     if hit or info["escape"][0] or info["success"][0]:
