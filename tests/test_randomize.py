@@ -137,7 +137,11 @@ def test_waypoint_draws_are_seeded_and_move_no_waypoint():
         core.seed(seed)
         core.reset()
     assert cores[0].domain_draws == cores[1].domain_draws
-    np.testing.assert_array_equal(cores[0].waypoint, cores[2].waypoint)
+    for _ in range(3):     # later episodes too: the draws and their current take nothing from the waypoints' stream
+        np.testing.assert_array_equal(cores[0].waypoint, cores[2].waypoint)
+        for core in (cores[0], cores[2]):
+            core.step(np.zeros((8, 5)))
+            core.reset(np.arange(8) % 2 == 0)
     cores[1].seed(6)
     cores[1].reset()
     assert cores[0].domain_draws != cores[1].domain_draws

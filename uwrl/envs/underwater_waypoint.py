@@ -212,6 +212,7 @@ class WaypointBatch:
             raise _err(f"num_envs must be >= 1 (got {num_envs})")
         self.s = settings or WaypointSettings()
         self.params = vehicle if vehicle is not None else load_vehicle(self.s.vehicle)
+        self._domain_current = False   # set_domain added the current model (none configured)
         self.seed(seed)
         s = self.s
         current = None
@@ -232,10 +233,12 @@ class WaypointBatch:
     def seed(self, seed: int) -> None:
         """One generator for everything random in the task (waypoints, starts, the current); the domain
         draws have their own stream of the same seed, so they move no waypoint."""
+        self._seed = int(seed)
         self.rng = np.random.default_rng(seed)
         self.domain_rng = np.random.default_rng([int(seed), DOMAIN_STREAM])
         if getattr(self, "model", None) is not None and self.model.current is not None:
-            self.model.current.rng = self.rng
+            self.model.current.rng = np.random.default_rng([int(seed), DOMAIN_STREAM, 1]) if self._domain_current \
+                else self.rng
 
     def set_domain(self, randomization: DomainRandomization) -> None:
         """Randomise the vehicle and the current of every episode (uwrl.sim.randomize; the task renders
@@ -243,9 +246,10 @@ class WaypointBatch:
         self.domain = DomainSampler(randomization, self.params) if randomization.active else None
         self.domain_played = PlayedDraws()      # env 0's, for the trainer's episode records
         if self.domain is not None and "current" in self.domain.applied and self.model.current is None:
-            s = self.s
+            s = self.s      # a current of the draws' own: its resets take nothing from the waypoints' generator
+            self._domain_current = True
             self.model.current = CurrentModel(self.n, mean=s.current_mean, std=s.current_std, tau=s.current_tau,
-                                              rng=self.rng)
+                                              rng=np.random.default_rng([self._seed, DOMAIN_STREAM, 1]))
 
     def _draw_domain(self, idx: np.ndarray) -> None:
         d = self.domain

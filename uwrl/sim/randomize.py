@@ -227,6 +227,7 @@ class DomainSampler:
         self.applied = [p for p in cfg.parts() if camera or p not in OPTICAL_PARTS]
         self.not_applied = [p for p in cfg.parts() if p not in self.applied]
         self._sets = None
+        self._waters: dict[str, WaterType] = {}
         v = cfg.vehicle
         if v is not None and v.damping_sets:
             self._sets = [self._damping_set(name) for name in v.damping_sets]
@@ -299,7 +300,10 @@ class DomainSampler:
     def water_of(self, draw: dict) -> WaterType:
         if "water" not in draw:
             return self.water
-        w = load_water(draw["water"]) if self.cfg.water.types else self.water
+        if not self.cfg.water.types:
+            w = self.water
+        else:
+            w = self._waters.get(draw["water"]) or self._waters.setdefault(draw["water"], load_water(draw["water"]))
         a, s = draw["attenuation_scale"], draw["backscatter_scale"]
         if a == 1.0 and s == 1.0:
             return w
