@@ -152,3 +152,21 @@ def test_policy_actions_are_valid_waypoints_and_stacks_restart_with_an_episode(t
     pol.act_greedy(obs(30))
     stack = torch.cat(pol._stack, 1)[:, 0::4, 0, 0] * 255
     assert stack[0].round().tolist() == [10, 20, 30] and stack[1].round().tolist() == [30, 30, 30]
+
+
+def test_predicted_depth_replaces_the_frames_depth(tmp_path):
+    from conftest import tiny_perception_checkpoint
+    from uwrl.train.perception import PredictedDepth
+
+    class Frames32(_Frames):
+        def __getitem__(self, i):
+            return {"rgb": torch.rand(3, 32, 40), "depth": torch.full((1, 32, 40), 7.0),
+                    "hit": torch.zeros(1, 32, 40, dtype=torch.bool), "label": torch.zeros(7)}
+
+    ds = PredictedDepth(Frames32([(0, 0), (0, 1)]), tiny_perception_checkpoint("supervised_depth", tmp_path), 20.0)
+    s = ds[1]
+    assert s["depth"].shape == (1, 32, 40) and s["hit"].all() and (s["depth_gt"] == 7.0).all()
+    assert 0.0 <= float(s["depth"].min()) and float(s["depth"].max()) <= 20.0 and not torch.equal(s["depth"], s["depth_gt"])
+    assert len(ds) == 2 and ds.items[1][1]["frame"] == 1                 # the frame index reads through
+    with pytest.raises(ValueError, match="depth_source=predicted needs the depth model"):
+        MODELS["wpnet"].settings_cls(depth_source="predicted")

@@ -208,6 +208,50 @@ def _map_kind(kind: str) -> bool:
     return kind in ("depth", "transmission")
 
 
+class PredictedDepth(torch.utils.data.Dataset):
+    """A frame dataset whose ``depth`` is a trained depth model's prediction from the frame's RGB (at the
+    frame's size, in [0, ``max_depth``] m, every pixel valid: ``hit`` all true), as the observation
+    path gives a policy; the simulator's depth moves to ``depth_gt`` / ``hit_gt``."""
+
+    def __init__(self, ds, checkpoint: str, max_depth: float):
+        from uwrl.perception.builders import load_perception
+
+        self.ds, self.max_depth = ds, float(max_depth)
+        self.model = load_perception(None, checkpoint)
+        if self.model.output_kind != "depth":
+            raise ValueError(f"depth_checkpoint {checkpoint} holds a {self.model.output_kind} model, not depth "
+                             f"(fix: a depth model's model.pt, e.g. latest:quad_depth)")
+
+    def __len__(self) -> int:
+        return len(self.ds)
+
+    def __getattr__(self, name):
+        if name == "ds":
+            raise AttributeError(name)
+        return getattr(self.ds, name)
+
+    def __getitem__(self, i: int) -> dict:
+        import torch.nn.functional as F
+
+        s = dict(self.ds[i])
+        pred = self.model(s["rgb"][None])
+        if pred.shape[-2:] != s["rgb"].shape[-2:]:
+            pred = F.interpolate(pred, size=s["rgb"].shape[-2:], mode="bilinear", align_corners=False)
+        s["depth_gt"], s["hit_gt"] = s["depth"], s["hit"]
+        s["depth"] = pred[0].clamp(0.0, self.max_depth)
+        s["hit"] = torch.ones_like(s["hit"])
+        return s
+
+
+def samples_of(model, ds):
+    """The samples ``model`` trains and is scored on from a frame dataset: its own (``sample_dataset``:
+    e.g. frame stacks), on another model's predicted depth when its settings say ``depth_source=predicted``."""
+    s = model.settings
+    if getattr(s, "depth_source", "gt") == "predicted":
+        ds = PredictedDepth(ds, s.depth_checkpoint, getattr(s, "max_depth", 20.0))
+    return model.sample_dataset(ds)
+
+
 def dataset_hash_of(root) -> str:
     """A recorded dataset's identity: its manifest's config hash (12 characters)."""
     return str(json.loads((Path(root) / "manifest.json").read_text()).get("config_hash", ""))[:12]
@@ -254,11 +298,15 @@ class PerceptionTrainer(Trainer):
                              f"{D.name} is {hw[1]}x{hw[0]} (fix: a dataset with a larger camera, "
                              f"e.g. dataset.sim.camera.height=64 and a new dataset.name)")
         settings = model_settings(P, name, hw)
+        if getattr(settings, "depth_source", "gt") == "predicted":     # the run's settings name the depth model's file
+            from uwrl.perception.checkpoint import load_checkpoint
+
+            settings.depth_checkpoint = load_checkpoint(settings.depth_checkpoint)["path"]
         if "height" in P and (int(P.height), int(P.width)) != hw:
             print(f"uwrl: trainer=perception trains at the dataset's {hw[1]}x{hw[0]} "
                   f"(perception.height/width {P.width}x{P.height} apply to a checkpoint's users only)", file=sys.stderr)
         self.model = model = cls(settings)
-        self.train_ds = model.sample_dataset(self.train_ds)
+        self.train_ds = samples_of(model, self.train_ds)
         if T.bf16:
             autocast_networks(model)
         self.bs = bs = int(T.batch_size or settings.batch_size)
@@ -273,7 +321,7 @@ class PerceptionTrainer(Trainer):
         self.monocular, self.kind = bool(cls.monocular), cls.output_kind
         self.validation_key = {"depth": "val/abs_rel", "transmission": "val/transmission_mae"}.get(
             self.kind, f"val/{getattr(cls, 'validation_metric', 'loss')}")
-        self.val_ds = model.sample_dataset(McapDataset(root, "val", "frame"))
+        self.val_ds = samples_of(model, McapDataset(root, "val", "frame"))
         self.dataset_hash = dataset_hash_of(root)
         self.describe = {"dataset": D.name, "image": f"{hw[1]}x{hw[0]}", "model": name, "steps": self._total,
                          "batch_size": bs, "lr": lr, "epochs": round(self._total * bs / len(self.train_ds), 2),
@@ -387,7 +435,7 @@ def score_split(cfg, model, name: str, root, dataset_hash: str, camera: dict, sc
     cls = MODELS[name]
     model.eval()
     split = T.split
-    test_ds = model.sample_dataset(McapDataset(root, split, "frame"))
+    test_ds = samples_of(model, McapDataset(root, split, "frame"))
     idx = spaced(len(test_ds), T.test_images)
     final: dict[str, Any] = {}
     if not _map_kind(cls.output_kind):             # a model that scores itself (WPNet: waypoint errors)
@@ -452,7 +500,7 @@ def _finish(cfg, run: Run, model, name: str, root, dataset_hash: str, camera: di
               "camera": {"width": int(seen.width), "height": int(seen.height), "K": np.asarray(seen.K, float).tolist()}}
     path = save_checkpoint(run.dir / "model.pt", model, scale_factor=scale, camera=camera or None, source=source, extra=extra)
     final["model"] = str(path)
-    _record_examples(run, model, model.sample_dataset(McapDataset(root, split, "frame")), camera, scale, T.examples, step * bs,
+    _record_examples(run, model, samples_of(model, McapDataset(root, split, "frame")), camera, scale, T.examples, step * bs,
                      float(D.min_depth), float(D.max_depth))
     run.log(step * bs, {k: v for k, v in final.items() if isinstance(v, float)}, curve=False)
     run.finish(final, describe)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Optional
 
 import torch
 import torch.nn.functional as F
@@ -53,6 +53,9 @@ class WPNetSettings:
     lr: float = 1e-3                    # Adam [S L122]
     weight_decay: float = 1e-6          # [S L122]
     batch_size: int = 16                # [S L122]
+    depth_source: str = "gt"            # the training frames' depth: gt (the simulator's, the seed's modular
+                                        # training) | predicted (depth_checkpoint's prediction, as in the loop)
+    depth_checkpoint: Optional[str] = None   # depth_source=predicted: a depth model.pt | latest:<exp>
 
     def __post_init__(self) -> None:
         _check(self.input in ("depth", "rgbd", "rgbd_fs"),
@@ -62,6 +65,10 @@ class WPNetSettings:
         _check(0 <= self.dropout < 1, f"perception.dropout must be in [0, 1) (got {self.dropout})")
         _check(self.max_depth > 0 and self.lr > 0 and self.batch_size > 0 and self.weight_decay >= 0,
                "perception: max_depth, lr and batch_size must be > 0, weight_decay >= 0")
+        _check(self.depth_source in ("gt", "predicted"),
+               f"perception.depth_source must be gt or predicted (got {self.depth_source!r})")
+        _check(self.depth_source == "gt" or bool(self.depth_checkpoint),
+               "perception.depth_source=predicted needs the depth model (fix: perception.depth_checkpoint=latest:quad_depth)")
         h, w = conv_output_hw(self.height, self.width)
         _check(h >= 1 and w >= 1, f"perception: WPNet's three unpadded conv + pool stages need images of at least "
                                   f"22x22 px (got {self.width}x{self.height})")
@@ -210,7 +217,7 @@ class WPNet(PerceptionNet):
 
     def training_settings(self, trainer) -> dict[str, Any]:
         s = self.settings
-        return {"input": s.input, "channels": s.channels, "weight_decay": s.weight_decay,
+        return {"input": s.input, "channels": s.channels, "weight_decay": s.weight_decay, "depth_source": s.depth_source,
                 **({"frames": s.frames, "frame_gap": s.frame_gap} if s.input == "rgbd_fs" else {})}
 
     @torch.no_grad()
