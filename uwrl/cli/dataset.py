@@ -146,6 +146,7 @@ def check_only(settings, d) -> int:
 def recorded_settings(overrides: list[str], root):
     """The settings in the manifest of ``<root>/<name>`` when ``dataset=<name>`` is no preset but a
     recorded dataset (one made with ``dataset.name=<name>``); None for a preset."""
+    import uwrl.components  # noqa: F401  (the backends' dataset schemas, for a manifest's settings)
     from uwrl.data.record import dataset_dir
     from uwrl.data.settings import settings_from
 

@@ -174,14 +174,14 @@ def plain(x: Any) -> Any:
 
 
 def settings_class(simulator: str) -> type:
-    """The dataset schema of ``simulator`` (its ``DATASETS`` entry); an unknown one lists the known."""
+    """The dataset schema of ``simulator`` (its ``DATASETS`` entry, declared by the backend's module:
+    uwrl.components imports the built-in ones); an unknown one lists the known."""
     from uwrl.registry import DATASETS
 
     if simulator not in DATASETS:
-        import uwrl.components  # noqa: F401  (fills the registries)
-    if simulator not in DATASETS:
         raise ValueError(f"dataset: no dataset recorder for simulator={simulator!r}; backends that record datasets: "
-                         f"{', '.join(DATASETS.names())} (fix: dataset.simulator=<one of them>)")
+                         f"{', '.join(DATASETS.names()) or '(none imported)'} (fix: dataset.simulator=<one of them>, "
+                         f"or import the module that declares it, e.g. uwrl.components)")
     return DATASETS.entry(simulator).schema
 
 
