@@ -59,7 +59,7 @@ def test_make_arm_table_writes_markdown_json_and_curves_with_no_runs_at_all(tmp_
     assert main(["--outputs", str(tmp_path), "--out", str(tmp_path / "t")]) == 0
     t = json.loads((tmp_path / "t" / "table.json").read_text())
     rows = [r for a in t["agents"].values() for r in a["rows"]]
-    assert len(rows) == 6 + 4 + 4 and all(r["missing"].startswith("no run: make train EXP=arm_") for r in rows)
+    assert len(rows) == 7 + 4 + 4 and all(r["missing"].startswith("no run: make train EXP=arm_") for r in rows)
     assert not (tmp_path / "t" / "curves.png").exists()
     _run(tmp_path, "arm_distill_c", "2026-01-01_00-00-00", 0.2, frames=40_000,
          task={**TASK_A, "noise_std": 20.0, "target_speed": 0.01})

@@ -8,7 +8,8 @@ seed-faithful DQN (``arm_dqn_<x>``), uwrl's RL agent (``arm_dqn_plus_<x>``), the
 distilled from the planner (``arm_distill_<x>``) and the privileged planner itself
 (``arm_expert_<x>``, an upper bound: it reads the true state). Each from the newest finished run
 of its experiment under ``--outputs`` (``metrics.json``, not marked failed, scored on the test
-seeds); an experiment without one is a row naming the command that makes it.
+seeds); an experiment without one is a row naming the command that makes it. ``arm_dqn_plus_a_potential``
+(uwrl's reward, the seed's early end off) is its own row under A.
 
 Columns: test success rate (± its binomial standard error), mean episode length in steps, test
 episodes, the run's training frames and wall time (whole run, final evaluation included). A run
@@ -34,13 +35,14 @@ METHODS = (("arm_random", "random actions"),
            ("arm_constant", "best constant action"),
            ("arm_dqn_{x}", "DQN as the seed trained it"),
            ("arm_dqn_plus_{x}", "uwrl RL (DQN+)"),
+           ("arm_dqn_plus_a_potential", "uwrl RL (DQN+), uwrl's reward (not the seed's task)"),
            ("arm_distill_{x}", "distilled: DAgger student of the planner (pixels)"),
            ("arm_expert_{x}", "expert: shortest-path planner (true state, upper bound)"))
 SEED_EXP = "arm_dqn_{x}"          # the experiment whose task settings define agent x's episodes
 # task settings that fix the test episodes (starts, targets, their motion, images, limits)
 EPISODE_KEYS = ("dtheta", "success_radius", "noise_std", "target_speed", "max_steps", "frame_stack",
                 "image_size", "min_start_distance")
-REWARD_KEYS = ("reward", "reward_scale", "success_bonus", "step_cost")
+REWARD_KEYS = ("reward", "reward_scale", "success_bonus", "step_cost", "early_end")
 
 
 def _agents_of(exp: str) -> tuple[str, ...]:
