@@ -1,7 +1,7 @@
 """``make bench ARGS=--pixel-dqn-only``: the pixel DQN learner of ``arm_dqn_a`` (Nature CNN,
 dueling, double, batch 32 of 84x84x4 uint8 arm frames) under each numeric variant: fp32 or
-bfloat16 autocast, channels-last on or off, and ``torch.compile`` of the loss (skipped with the
-error when it does not compile here); a cuda row when torch sees a GPU.
+bfloat16 autocast, channels-last on or off, and ``torch.compile`` of the loss module on the
+fastest of them (a row saying why when it does not compile here); cuda rows when torch sees a GPU.
 
 Per variant: learner updates/s (``algo.update()``: a replay sample, the loss, backward, Adam,
 the target step) and the batched arm env's frames/s through the training path (TorchRL's
@@ -50,7 +50,7 @@ def _frames_per_s(cfg, env, algo, updates_per_frame: float, min_s: float) -> flo
     from uwrl.train.collectors import make_collector
 
     collector = make_collector(cfg, env, algo.policy, 10**9, 0, **getattr(algo, "collector_kwargs", {}))
-    debt, frames, t0, warm = 0.0, 0, None, 2
+    debt, frames, t0, warm = 0.0, 0, None, 1
     try:
         for batch in collector:
             algo.observe(batch.exclude(*[k for k in EXCLUDE if k in batch.keys(True)]))
@@ -58,13 +58,13 @@ def _frames_per_s(cfg, env, algo, updates_per_frame: float, min_s: float) -> flo
             while debt >= 1:
                 algo.update()
                 debt -= 1
-            if warm:                        # the first batches: start-up, not the rate
+            if warm:                        # the first batch: start-up, not the rate
                 warm -= 1
                 if not warm:
                     t0 = time.perf_counter()
                 continue
             frames += batch.numel()
-            if time.perf_counter() - t0 >= min_s and frames >= 5 * batch.numel():
+            if time.perf_counter() - t0 >= min_s and frames >= 3 * batch.numel():
                 break
     finally:
         collector.shutdown()
