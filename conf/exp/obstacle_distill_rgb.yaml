@@ -1,9 +1,11 @@
 # @package _global_
 # RGB student: the task's underwater RGB image alone (416x128x3, water coastal_1C), distilled by
 # DAgger from the privileged wavefront expert (conf/shared/obstacle_distill.yaml has the method).
-# PyBullet renders it (sim.renderer=pybullet: raycast has no RGB), so a frame costs several times a
-# depth student's; the network is the depth student's obstacle_cnn on the image scaled to [0, 1].
-# Budget sized for <= 30 min on one thread, labelling included; measured figures: docs/results.md.
+# PyBullet renders it (sim.renderer=pybullet: raycast has no RGB): ~0.12 s a frame with the water's
+# image formation at load 6 on the 2-core machine, 17x the depth student's raycast frame, so the
+# same 30 min hold fewer frames; the network is the depth student's obstacle_cnn on the image in [0, 1].
+# Budget sized for <= 30 min on one thread, labelling included (a 50-episode test costs ~25 min more);
+# measured figures: docs/results.md.
 defaults:
   - /shared/obstacle_distill
 
@@ -11,11 +13,12 @@ task:
   observation: rgb
 algo:
   network: obstacle_cnn
-  buffer_size: 20000       # every labelled frame of the run (uint8 3x416x128: 3.2 GB when full)
+  buffer_size: 6000        # every labelled frame of the run (uint8 3x416x128: 1.0 GB when full)
   updates_per_frame: 0.1
-  beta_frames: 7000
+  beta_frames: 3000
 trainer:
-  total_frames: 14000
-  eval_every_frames: 7000
-  checkpoint_every_frames: 7000
+  total_frames: 6000
+  eval_every_frames: 6000
+  eval_episodes: 3         # validation scenes: each costs ~35 s of rendering
+  checkpoint_every_frames: 6000
   save_buffer: false

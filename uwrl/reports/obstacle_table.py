@@ -7,7 +7,8 @@ Rows: the latest finished run (one with ``metrics.json``, or the evaluation the 
 the d3qn-on-simulator-depth policy evaluated on GeoNet depth (``make eval RUN=<its run>
 ARGS="--perception geonet --set sim.scene.texture=true"``, read from
 ``<run>/eval_geonet_sim.scene.texture-true/``, else ``<run>/eval_geonet/``), transmission escape, the privileged
-expert (``obstacle_expert``: the scene's map and the true pose, an upper bound) and the two
+expert (``obstacle_expert``: the scene's map and the true pose, an upper bound), its DAgger students
+(``obstacle_distill_depth``, ``obstacle_distill_rgb``: the camera alone) and the two
 baselines (straight ahead, random). Columns: distance made good (mean ± std, m), collision rate,
 success rate (crossed the field), mean return, control rate (vehicle steps per wall-clock
 second of the whole loop in the batched evaluation: render + perception + policy), and the
@@ -49,6 +50,8 @@ ROWS = (("d3qn_simdepth", "", "d3qn (a) simulator depth", "sim depth -> CtrlNet"
         ("d3qn_rgb", "", "d3qn (c) raw RGB (ablation)", "RGB -> CtrlNet"),
         ("transmission_escape", "", "transmission escape (seed 001)", "RGB -> transmission CNN -> escape -> P"),
         ("obstacle_expert", "", "expert (privileged map)", "scene map + true pose -> wavefront -> action rollouts"),
+        ("obstacle_distill_depth", "", "DAgger student of the expert, depth", "sim depth (raycast) -> obstacle CNN"),
+        ("obstacle_distill_rgb", "", "DAgger student of the expert, RGB", "RGB -> obstacle CNN"),
         ("obstacle_straight", "", "straight ahead", "constant 0.6 m/s"),
         ("obstacle_random", "", "random actions", "uniform over the 10 actions"))
 # (metrics key, column, format)
