@@ -170,3 +170,14 @@ def test_predicted_depth_replaces_the_frames_depth(tmp_path):
     assert len(ds) == 2 and ds.items[1][1]["frame"] == 1                 # the frame index reads through
     with pytest.raises(ValueError, match="depth_source=predicted needs the depth model"):
         MODELS["wpnet"].settings_cls(depth_source="predicted")
+
+
+def test_a_missing_policy_checkpoint_names_algo_checkpoint(tmp_path):
+    from omegaconf import OmegaConf
+
+    from uwrl.algos.wpnet_policy import WPNetPolicy
+
+    cfg = OmegaConf.create({"checkpoint": str(tmp_path / "none.pt"), "depth_key": "depth", "rgb_key": "rgb", "frame_gap": 1})
+    with pytest.raises(ValueError) as e:
+        WPNetPolicy(cfg)
+    assert "\n" not in str(e.value) and "algo.checkpoint=" in str(e.value) and "perception.checkpoint" not in str(e.value)

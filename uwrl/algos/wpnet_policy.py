@@ -19,7 +19,7 @@ from typing import Optional
 import numpy as np
 import torch
 
-from uwrl.perception.checkpoint import check_source, load_checkpoint, model_from_checkpoint
+from uwrl.perception.checkpoint import CheckpointError, check_source, load_checkpoint, model_from_checkpoint
 from uwrl.perception.models.wpnet import WPNet
 from uwrl.registry import ALGOS
 
@@ -40,7 +40,13 @@ class WPNetPolicy:
 
     def __init__(self, cfg, env=None):
         self.cfg = cfg
-        self.ck = load_checkpoint(cfg.checkpoint, expect=WPNet.name)
+        failed = None
+        try:
+            self.ck = load_checkpoint(cfg.checkpoint, expect=WPNet.name)
+        except CheckpointError as e:                 # its file is algo.checkpoint, not the perception slot's
+            failed = str(e).replace("perception.checkpoint", "algo.checkpoint")
+        if failed:
+            raise CheckpointError(failed)
         self.net: WPNet = model_from_checkpoint(self.ck)
         self.checkpoint_path = self.ck["path"]
         self.core = None

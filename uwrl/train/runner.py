@@ -42,11 +42,12 @@ def resume_config(cfg: DictConfig, overrides: list[str]) -> DictConfig:
     return saved
 
 
-def resolve_latest(name: str) -> str:
-    """``perception.checkpoint=latest`` → the newest finished training run's model.pt (or the one-line error)."""
+def resolve_latest(name: str, text: str = "latest") -> str:
+    """``perception.checkpoint=latest`` (or ``latest:<exp>``) → the newest finished training run's
+    model.pt (or the one-line error)."""
     from uwrl.perception.checkpoint import load_checkpoint
 
-    return load_checkpoint("latest", name)["path"]
+    return load_checkpoint(text, name)["path"]
 
 
 def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: list[str] | None = None) -> dict:
@@ -87,8 +88,18 @@ def _run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: l
     config.validate(cfg)             # every sweep job, not only the first combination
     with open_dict(cfg):
         cfg.threads = job_threads(cfg.threads, multirun)   # the run's config.yaml keeps the count it ran with
-        if cfg.trainer.name != "perception" and cfg.perception.get("checkpoint") == "latest":
-            cfg.perception.checkpoint = resolve_latest(cfg.perception.name)   # the run's config names the file
+        if cfg.trainer.name != "perception" and str(cfg.perception.get("checkpoint")).startswith("latest"):
+            cfg.perception.checkpoint = resolve_latest(cfg.perception.name, cfg.perception.checkpoint)   # the run's config names the file
+        if str(cfg.algo.get("checkpoint")).startswith("latest"):          # a policy's trained network, named likewise
+            from uwrl.perception.checkpoint import CheckpointError
+
+            failed = None
+            try:
+                cfg.algo.checkpoint = resolve_latest(cfg.algo.name, cfg.algo.checkpoint)
+            except CheckpointError as e:
+                failed = str(e).replace("perception.checkpoint", "algo.checkpoint")
+            if failed:
+                raise CheckpointError(failed)
     seed_everything(cfg.seed)
     train = TRAINERS.get(cfg.trainer.name)      # the algorithm's (config.validate checked they agree)
     with Run(run_dir, cfg, resume=state is not None) as run:
