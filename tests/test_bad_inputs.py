@@ -4,6 +4,7 @@ before Hydra starts, so each costs one Python start-up; the few that fail later 
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from omegaconf import OmegaConf
 
 import uwrl  # noqa: F401  (registers the Gymnasium ids)
@@ -11,6 +12,7 @@ from conftest import assert_clean_failure, compose_cfg, run_cli
 from uwrl.cli.common import CONF_DIR
 
 SLOW = pytest.mark.slow      # one start-up (~4 s idle) per case: a fast case per class, the rest slow
+NO_GPU = pytest.mark.skipif(torch.cuda.is_available(), reason="device=cuda is an error only where torch sees no GPU")
 NAN_TASK = [  # (exp, override, the words the error must hold)
     ("arm_dqn_a", "task.dtheta=nan", ["dtheta", "nan", "task.dtheta="]),
     pytest.param("arm_dqn_a", "task.success_radius=nan", ["success_radius", "nan"], marks=SLOW),
@@ -37,7 +39,8 @@ CONFIG = [  # (arguments, the words the error must hold)
     pytest.param(["exp=arm_dqn_a", "algo.target_update=sometimes"], ["algo.target_update must be hard or soft"], marks=SLOW),
     pytest.param(["exp=quickstart", "seed=-1"], ["seed must be in"], marks=SLOW),
     pytest.param(["exp=quickstart", "threads=-2"], ["threads must be >= 0", "-2"], marks=SLOW),
-    pytest.param(["exp=quickstart", "device=cuda"], ["device 'cuda'", "device=cpu"], marks=SLOW),
+    pytest.param(["exp=quickstart", "device=cuda"], ["device=cuda", "no CUDA GPU", "device=cpu"], marks=[SLOW, NO_GPU]),
+    pytest.param(["exp=quickstart", "device=gpu"], ["device must be auto, cpu, cuda", "gpu", "device=cpu"], marks=SLOW),
     pytest.param(["exp=quickstart", "trainer.total_frames"], ["bad override"], marks=SLOW),
     (["exp=d3qn_monodepth", "perception.checkpoint=/nonexistent/model.pt"], ["/nonexistent/model.pt", "does not exist"]),
     (["exp=quickstart", "resume=/nonexistent/run"], ["no checkpoint", "/nonexistent/run", "fix"]),

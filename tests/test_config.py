@@ -85,7 +85,7 @@ def test_appended_unknown_key_is_rejected():
     (["exp=arm_dqn_b", "task.noise_std=nan"], "noise_std"), (["exp=arm_dqn_c", "task.target_speed=inf"], "target_speed"),
     (["exp=arm_dqn_a_potential", "task.reward_scale=0"], "reward_scale"),
     (["exp=auv_waypoint_ppo", "task.bound=inf"], "bound"), (["exp=obstacle_straight", "task.band_tolerance=nan"], "band_tolerance"),
-    (["exp=quickstart", "sim.base_x=nan"], "base_x"), (["exp=quickstart", "device=cuda"], "device"),
+    (["exp=quickstart", "sim.base_x=nan"], "base_x"), (["exp=quickstart", "device=gpu"], "device"),
 ])
 def test_validate_rejects_non_finite_task_and_sim_numbers(overrides, key):
     """What preflight runs: the task's own checks, through the schema (not a late training failure)."""

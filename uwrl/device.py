@@ -19,10 +19,12 @@ def resolve_device(name: str) -> torch.device:
     if not is_device_name(name):
         raise ValueError(f"device must be auto, cpu, cuda or cuda:N (got {name!r}) (fix: device=cpu)")
     if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+        name = "cuda" if torch.cuda.is_available() else "cpu"
     if name.startswith("cuda"):
         if not torch.cuda.is_available():
             raise ValueError(f"device={name}, but this torch ({torch.__version__}) sees no CUDA GPU (fix: device=cpu or device=auto)")
         if ":" in name and int(name.split(":")[1]) >= torch.cuda.device_count():
             raise ValueError(f"device={name}, but torch sees {torch.cuda.device_count()} CUDA GPU(s) (fix: device=cuda:0)")
+    if name == "cuda":       # with its index: TorchRL's collector copies a policy whose device differs from the one it is given
+        return torch.device("cuda", torch.cuda.current_device())
     return torch.device(name)
