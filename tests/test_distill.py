@@ -158,3 +158,38 @@ def test_tiny_distillation_runs_records_and_resumes(train_tiny, tmp_path):
 def test_arm_expert_reaches_the_targets(train_tiny):
     final, _ = train_tiny("arm_expert_a")
     assert final["eval/success_rate"] == 1.0
+
+
+def test_cost_labels_weigh_each_move_by_its_steps_to_the_goal():
+    from uwrl.algos.dagger import cost_labels, soft_loss
+
+    core = _core(n=8, seed=4, reward="potential", reward_scale=100.0)    # no credit: costs are the plain field
+    planner = ArmPlanner(PLAN)
+    planner.attach_core(core)
+    steps, optimal = planner.plan()
+    opt2, cost = planner.costs()
+    assert np.array_equal(optimal, opt2) and np.isinf(cost[:, [1, 4, 7]]).all()     # no-ops are never planned
+    for a in (0, 2, 5, 6):                                   # the cost of a move = the plan's steps after it
+        probe = ArmReachBatch(8, core.s, core.g, seed=0)
+        probe.q, probe.target = core.q.copy(), core.target.copy()
+        probe.q[:, a // 3] += (a % 3 - 1) * core.s.dtheta
+        inside = (probe.q >= probe.lo).all(1) & (probe.q <= probe.hi).all(1)
+        after, _ = ArmPlanner(PLAN).plan(probe)
+        assert np.array_equal(cost[inside, a], after[inside].astype(np.float32)), a
+    p = cost_labels(np.array([[2.0, 3.0, np.inf, 2.0]]), temperature=1.0)
+    assert np.allclose(p, np.array([[1, np.exp(-1), 0, 1]]) / (2 + np.exp(-1)))
+    logits = torch.zeros(1, 4, requires_grad=True)
+    soft_loss(logits, torch.from_numpy(p)).backward()
+    assert logits.grad[0, 0] < 0 < logits.grad[0, 1] < logits.grad[0, 2]      # descent: mass to the cheapest, most off the excluded
+
+
+def test_privileged_state_holds_the_end_effectors_and_the_target():
+    core = _core(n=4, seed=6)
+    planner = ArmPlanner(PLAN)
+    planner.attach_core(core)
+    s = planner.privileged_state()
+    ee = end_effectors(core.q, core.g)
+    assert s.shape == (4, ArmPlanner.privileged_size)
+    assert np.allclose(s[:, :4], ee.reshape(4, 4)) and np.allclose(s[:, 4:6], core.target)
+    near = np.linalg.norm(s[:, 6:8], axis=1)
+    assert np.allclose(near, np.linalg.norm(ee - core.target[:, None], axis=-1).min(1), atol=1e-6)

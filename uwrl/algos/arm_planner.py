@@ -174,9 +174,10 @@ class JointLattice:
         self.dd[envs] = dd
         self.target[envs] = target
 
-    def plan(self, idx: np.ndarray, credit: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def plan(self, idx: np.ndarray, credit: np.ndarray | None = None, with_costs: bool = False):
         """(steps to the goal (n,), optimal first actions (n, 9) bool) at lattice indices ``idx``
-        and credit levels ``credit`` (n,) (None: the top level)."""
+        and credit levels ``credit`` (n,) (None: the top level); ``with_costs``: also the steps
+        to the goal after each action (n, 9), ``FAR`` for the moves never planned."""
         n, top = self.n, self.levels - 1
         rows = np.arange(n)
         c = np.full(n, top) if credit is None else np.clip(credit, 0, top)
@@ -202,6 +203,8 @@ class JointLattice:
             there[:, a] = np.where(ok, self.steps[rows, c_next, nb[:, 0], nb[:, 1], nb[:, 2]], FAR)
         best = there.min(1, keepdims=True)
         optimal = (there == best) & (best < FAR)
+        if with_costs:
+            return np.minimum(here, best[:, 0] + 1), optimal, there
         return np.minimum(here, best[:, 0] + 1), optimal
 
 
@@ -209,6 +212,8 @@ class JointLattice:
 class ArmPlanner:
     """Privileged: it reads the true state of the task core it is attached to (``attach_core``;
     evaluation attaches the core it runs), never the observation."""
+
+    privileged_size = 8          # floats of privileged_state
 
 
     def __init__(self, cfg, env=None):
@@ -242,6 +247,41 @@ class ArmPlanner:
             d = self._one_step_distance(core, np.flatnonzero(stuck))
             optimal[stuck] = d <= d.min(1, keepdims=True) + 1e-6
         return steps, optimal
+
+    def costs(self, core=None, lowest_credit: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(the set of optimal first actions (n, 9) bool, the steps to the goal after each action
+        (n, 9) float32, ``inf`` for a move that is never planned: a clipped move, a no-op, or one
+        the seed's sign-reward rule would end the episode on). Where no lattice point reaches the
+        target, the costs are 0 on the fallback set of :meth:`plan` and ``inf`` elsewhere.
+        ``lowest_credit`` (sign reward): plan as if the episode's credit were spent (no farther
+        step), wherever that still reaches the goal: costs that depend on the image alone, not on
+        the summed reward the student cannot see (measured: 99 % of starts, 15.3 against 15.2 steps)."""
+        core = core or self.core
+        if core is not self.core:
+            self.attach_core(core)
+        idx = self.lattice.update(core.q, core.target)
+        credit = np.rint(core.ret).astype(np.int64) + 1 if self.credit_rule else None
+        _, optimal, there = self.lattice.plan(idx, credit, with_costs=True)
+        if lowest_credit and self.credit_rule:
+            _, opt0, there0 = self.lattice.plan(idx, np.zeros(core.n, np.int64), with_costs=True)
+            ok = opt0.any(1)
+            optimal[ok], there[ok] = opt0[ok], there0[ok]
+        cost = np.where(there < FAR, there, np.inf).astype(np.float32)
+        stuck = ~optimal.any(1)
+        if stuck.any():
+            d = self._one_step_distance(core, np.flatnonzero(stuck))
+            optimal[stuck] = d <= d.min(1, keepdims=True) + 1e-6
+            cost[stuck] = np.where(optimal[stuck], 0.0, np.inf)
+        return optimal, cost
+
+    def privileged_state(self, core=None) -> np.ndarray:
+        """(n, 8) float32: both end effectors and the target (m), and the target relative to the
+        nearer end effector (m): what the student must read off its frames to act."""
+        core = core or self.core
+        ee = end_effectors(core.q, core.g)                                     # (n, 2, 2)
+        rel = core.target[:, None] - ee
+        near = np.linalg.norm(rel, axis=-1).argmin(1)
+        return np.concatenate([ee.reshape(-1, 4), core.target, rel[np.arange(core.n), near]], 1).astype(np.float32)
 
     def _one_step_distance(self, core, envs: np.ndarray) -> np.ndarray:
         """(len(envs), 9): the nearer end effector's distance to the target after each action."""

@@ -6,8 +6,15 @@ minibatch steps on a bounded replay of labelled observations. ``trainer=distill`
 Labels: for a discrete action set, the SET of optimal actions (several are often equally
 optimal; a one-hot label of one of them would make the student's targets contradict each
 other), with the loss ``-log sum_{a in set} p(a)``: all probability mass on the set, however it
-is spread inside. For continuous actions, the expert's action with a squared error. Acting is
-greedy (argmax, or the network's output clipped to the bounds).
+is spread inside. ``label=cost`` (an expert with ``costs``, e.g. the arm planner) labels every
+action instead, with the distribution ``softmax(-(steps after the action) / temperature)``
+over the actions the expert would ever take and a cross-entropy loss (AggreVaTe's cost-to-go
+labels, Ross & Bagnell 2014): a student unsure of the state then prefers a move that is
+nearly optimal over one that ends the episode. For continuous actions, the expert's action with
+a squared error. ``aux_weight`` > 0 adds a regression of the expert's privileged state
+(``privileged_state``: where the end effectors and the target are) from the student's torso,
+which teaches the torso to locate what the actions depend on. Acting is greedy (argmax, or the
+network's output clipped to the bounds).
 """
 from __future__ import annotations
 
@@ -32,7 +39,13 @@ class DAggerConfig:
     network: str = "arm_cnn"              # arm_cnn | arm_cnn_s4 | nature_cnn | mlp
     hidden: int = 256                     # the head's hidden width
     frames: int = 1                       # newest stacked frames the student reads (0 = all)
+    label: str = "set"                    # set: the optimal set | cost: a distribution over the expert's costs
+    temperature: float = 1.0              # label=cost: steps of extra cost that divide a label's weight by e
+    lowest_credit: bool = False           # label=cost: costs as if no farther step were left (arm planner)
+    aux_weight: float = 0.0               # weight of the privileged-state regression (0 = none)
     lr: float = 1e-3
+    lr_end: float = 0.0                   # lr falls linearly to this over lr_decay_frames ...
+    lr_decay_frames: int = 0              # ... (0 = a constant lr)
     batch_size: int = 64
     buffer_size: int = 100_000            # labelled observations kept (uint8)
     learning_starts: int = 2_000          # frames labelled before the first update
@@ -50,6 +63,9 @@ class DAggerConfig:
                "algo: updates_per_frame and hidden must be > 0, frames >= 0")
         require(0 <= self.beta_end <= 1 and 0 <= self.beta_start <= 1 and self.beta_frames > 0,
                "algo: beta_start and beta_end must be in [0, 1], beta_frames > 0")
+        require(self.label in ("set", "cost"), f"algo.label must be set or cost (got {self.label!r}) (fix: algo.label=set)")
+        require(self.temperature > 0 and self.aux_weight >= 0 and self.lr_end >= 0 and self.lr_decay_frames >= 0,
+                "algo: temperature must be > 0; aux_weight, lr_end and lr_decay_frames >= 0")
 
 
 def set_loss(logits: torch.Tensor, optimal: torch.Tensor) -> torch.Tensor:
@@ -58,14 +74,31 @@ def set_loss(logits: torch.Tensor, optimal: torch.Tensor) -> torch.Tensor:
     return (logits.logsumexp(-1) - inside).mean()
 
 
+def soft_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy to the label distribution ``target`` (B, A)."""
+    return -(target * logits.log_softmax(-1)).sum(-1).mean()
+
+
+def cost_labels(cost: np.ndarray, temperature: float) -> np.ndarray:
+    """(n, A) float32 distribution ``softmax(-cost / temperature)``; ``inf`` costs get 0."""
+    rel = cost - cost.min(1, keepdims=True)
+    w = np.exp(-np.where(np.isfinite(rel), rel, np.inf) / temperature)
+    return (w / w.sum(1, keepdims=True)).astype(np.float32)
+
+
 def action_loss(out: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Continuous actions: mean squared error to the expert's action."""
     return ((out - target) ** 2).sum(-1).mean()
 
 
+AUX_UNIT = 0.1    # m: the privileged-state regression's unit, about the precision the arm task needs
+                  # (success radius 0.15 m; one joint-3 step moves the end effector 0.05 m)
+
+
 class LabelledFrames:
     """A ring of ``capacity`` (observation, label) pairs: uint8 observations as they are, labels
-    as bool sets (discrete) or float32 actions. Zeros map lazily: memory grows as it fills."""
+    as bool sets (discrete), float32 label distributions or actions, each followed by the
+    privileged state when one is regressed. Zeros map lazily: memory grows as it fills."""
 
     def __init__(self, capacity: int, obs_shape: tuple[int, ...], obs_dtype, label_shape: tuple[int, ...],
                  label_dtype, seed: int = 0):
@@ -123,27 +156,42 @@ class DAgger:
         in_shape = (self.frames, *shape[1:]) if len(shape) == 3 else shape
         spec = env.action_spec[0] if env.batch_size else env.action_spec
         self.discrete = hasattr(spec.space, "n")
-        if self.discrete:
-            self.n_out, label_shape, label_dtype = int(spec.space.n), (int(spec.space.n),), np.bool_
-        else:
-            self.low, self.high = spec.space.low.float(), spec.space.high.float()
-            self.n_out, label_shape, label_dtype = int(np.prod(spec.shape)), tuple(spec.shape), np.float32
-        high = float(ospec.space.high.max()) if ospec.dtype.is_floating_point and hasattr(ospec.space, "high") else 1.0
-        # float images (a depth map in m) enter in [0, 1] of the spec's bound, as DQN's (algo.init_from moves weights between them)
-        scale = 1.0 / high if ospec.dtype.is_floating_point and len(shape) == 3 and 0 < high < float("inf") else 1.0
-        self.net = build_q_network(cfg.network, in_shape, self.n_out, dueling=False, bf16=cfg.bf16,
-                                   channels_last=cfg.channels_last, hidden=cfg.hidden, obs_scale=scale)
-        self.optim = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
-        np_dtype = torch.empty((), dtype=ospec.dtype).numpy().dtype
-        seed = int(torch.randint(0, 2**31 - 1, ()).item())
-        self.buffer = LabelledFrames(cfg.buffer_size, in_shape, np_dtype, label_shape, label_dtype, seed)
-        self.rng = np.random.default_rng(seed + 1)            # who acts: expert or student
         if cfg.expert not in ALGOS or ALGOS.entry(cfg.expert).info.get("trainer") != "evaluate":
             raise ValueError(f"algo.expert={cfg.expert} is not an expert algo (fix: algo.expert=arm_planner)")
         settings = ALGOS.entry(cfg.expert).node_schema()(**dict(cfg.expert_settings))
         self.expert = ALGOS.get(cfg.expert)(settings, None)
         if not hasattr(self.expert, "attach_core"):
             raise ValueError(f"algo.expert={cfg.expert} reads no true state (fix: a privileged expert, e.g. arm_planner)")
+        if cfg.label == "cost" and not (self.discrete and hasattr(self.expert, "costs")):
+            raise ValueError(f"algo.label=cost needs discrete actions and an expert with costs (algo.expert={cfg.expert}) "
+                             f"(fix: algo.label=set)")
+        self.aux_size = int(getattr(self.expert, "privileged_size", 0)) if cfg.aux_weight > 0 else 0
+        if cfg.aux_weight > 0 and not self.aux_size:
+            raise ValueError(f"algo.aux_weight={cfg.aux_weight} but algo.expert={cfg.expert} gives no privileged state "
+                             f"(fix: algo.aux_weight=0)")
+        if self.discrete:
+            self.n_out = int(spec.space.n)
+            plain = cfg.label == "set" and not self.aux_size        # a bool set per frame
+            label_shape, label_dtype = (self.n_out + self.aux_size,), (np.bool_ if plain else np.float32)
+        else:
+            self.low, self.high = spec.space.low.float(), spec.space.high.float()
+            self.n_out = int(np.prod(spec.shape))
+            label_shape, label_dtype = (self.n_out + self.aux_size,), np.float32
+        high = float(ospec.space.high.max()) if ospec.dtype.is_floating_point and hasattr(ospec.space, "high") else 1.0
+        # float images (a depth map in m) enter in [0, 1] of the spec's bound, as DQN's (algo.init_from moves weights between them)
+        scale = 1.0 / high if ospec.dtype.is_floating_point and len(shape) == 3 and 0 < high < float("inf") else 1.0
+        self.net = build_q_network(cfg.network, in_shape, self.n_out, dueling=False, bf16=cfg.bf16,
+                                   channels_last=cfg.channels_last, hidden=cfg.hidden, obs_scale=scale)
+        params = list(self.net.parameters())
+        if self.aux_size:     # a linear read-out of the torso: the features must hold the positions
+            self.aux_head = torch.nn.Linear(self.net.torso.out_dim, self.aux_size)
+            params += list(self.aux_head.parameters())
+        self.optim = torch.optim.Adam(params, lr=cfg.lr)
+        self.params = params
+        np_dtype = torch.empty((), dtype=ospec.dtype).numpy().dtype
+        seed = int(torch.randint(0, 2**31 - 1, ()).item())
+        self.buffer = LabelledFrames(cfg.buffer_size, in_shape, np_dtype, label_shape, label_dtype, seed)
+        self.rng = np.random.default_rng(seed + 1)            # who acts: expert or student
         self.updates = 0
 
     # -- the expert ----------------------------------------------------------------------------
@@ -152,16 +200,34 @@ class DAgger:
         self.expert.attach_core(core)
 
     def labels(self, core) -> np.ndarray:
-        """The expert's label of every env's current state: optimal-action set or action."""
-        if hasattr(self.expert, "labels"):
-            return self.expert.labels(core)
-        a = self.expert.act_greedy(None)[0].numpy()
-        return np.eye(self.n_out, dtype=bool)[a] if self.discrete else a.astype(np.float32)
+        """The expert's label of every env's current state: optimal-action set, cost distribution
+        or action, followed by the privileged state when ``aux_weight`` > 0."""
+        if self.cfg.label == "cost":
+            lab = cost_labels(self.expert.costs(core, **({"lowest_credit": True} if self.cfg.lowest_credit else {}))[1],
+                              self.cfg.temperature)
+        elif hasattr(self.expert, "labels"):
+            lab = self.expert.labels(core)
+        else:
+            a = self.expert.act_greedy(None)[0].numpy()
+            lab = np.eye(self.n_out, dtype=bool)[a] if self.discrete else a.astype(np.float32)
+        if self.aux_size:
+            lab = np.concatenate([lab.astype(np.float32), self.expert.privileged_state(core)], 1)
+        return lab
+
+    def optimal(self, labels: np.ndarray) -> np.ndarray:
+        """(n, A) bool: the expert's optimal set inside labels (discrete actions)."""
+        lab = labels[:, :self.n_out]
+        return lab if lab.dtype == np.bool_ else lab >= lab.max(1, keepdims=True) - 1e-6
 
     def expert_action(self, labels: np.ndarray, core) -> np.ndarray:
+        if self.discrete:
+            optimal = self.optimal(labels)
+            if hasattr(self.expert, "action_from_labels"):
+                return self.expert.action_from_labels(optimal, core)
+            return optimal.argmax(1)
         if hasattr(self.expert, "action_from_labels"):
-            return self.expert.action_from_labels(labels, core)
-        return labels.argmax(1) if self.discrete else labels
+            return self.expert.action_from_labels(labels[:, :self.n_out], core)
+        return labels[:, :self.n_out]
 
     def beta(self, frames: int) -> float:
         """Probability that the env runs the expert's action, linear over ``beta_frames``."""
@@ -177,18 +243,41 @@ class DAgger:
         self.buffer.extend(self.student_input(obs), labels)
 
     def loss(self, out: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
-        return set_loss(out, labels) if self.discrete else action_loss(out, labels)
+        if not self.discrete:
+            return action_loss(out, labels)
+        if self.cfg.label == "cost":
+            return soft_loss(out, labels)
+        return set_loss(out, labels > 0 if labels.dtype != torch.bool else labels)
 
-    def update(self) -> dict[str, float]:
+    def lr(self, frames: int | None) -> float:
+        """The learning rate at ``frames`` (linear decay over ``lr_decay_frames``, then ``lr_end``)."""
+        c = self.cfg
+        if not c.lr_decay_frames or frames is None:
+            return c.lr
+        return c.lr + min(1.0, frames / c.lr_decay_frames) * (c.lr_end - c.lr)
+
+    def update(self, frames: int | None = None) -> dict[str, float]:
         x, labels = self.buffer.sample(self.cfg.batch_size)
-        out = self.net(x)
-        loss = self.loss(out, labels)
-        grad = gradient_step(loss, self.optim, self.net.parameters(), self.cfg.max_grad_norm,
+        lr = self.lr(frames)
+        for g in self.optim.param_groups:
+            g["lr"] = lr
+        out, feats = self.net(x, with_features=True)
+        lab = labels[:, :self.n_out]
+        loss = self.loss(out, lab)
+        row = {}
+        if self.aux_size:
+            aux = torch.nn.functional.smooth_l1_loss(self.aux_head(feats) / AUX_UNIT, labels[:, self.n_out:] / AUX_UNIT)
+            row["train/aux_loss"] = aux.item()
+            loss = loss + self.cfg.aux_weight * aux
+        grad = gradient_step(loss, self.optim, self.params, self.cfg.max_grad_norm,
                              f"DAgger update {self.updates}", "fix: lower algo.lr")
         self.updates += 1
-        row = {"train/loss": loss.item(), "train/grad_norm": grad}
+        row.update({"train/loss": loss.item(), "train/grad_norm": grad})
         if self.discrete:       # how often the student's own choice is one of the expert's
-            row["train/label_accuracy"] = labels.gather(1, out.argmax(1, keepdim=True)).float().mean().item()
+            best = lab if lab.dtype == torch.bool else lab >= lab.max(1, keepdim=True).values - 1e-6
+            row["train/label_accuracy"] = best.gather(1, out.argmax(1, keepdim=True)).float().mean().item()
+        if self.cfg.lr_decay_frames:
+            row["train/lr"] = lr
         return row
 
     @torch.no_grad()
@@ -198,11 +287,14 @@ class DAgger:
         return (out.argmax(-1), None) if self.discrete else (torch.clamp(out.reshape(-1, *self.low.shape), self.low, self.high), None)
 
     def state_dict(self) -> dict:
-        return {"net": self.net.state_dict(), "optim": self.optim.state_dict(), "updates": self.updates,
+        aux = {"aux_head": self.aux_head.state_dict()} if self.aux_size else {}
+        return {**aux, "net": self.net.state_dict(), "optim": self.optim.state_dict(), "updates": self.updates,
                 "rng": self.rng.bit_generator.state, "buffer_rng": self.buffer.rng.bit_generator.state}
 
     def load_state_dict(self, sd: dict) -> None:
         self.net.load_state_dict(sd["net"])
+        if self.aux_size:
+            self.aux_head.load_state_dict(sd["aux_head"])
         self.optim.load_state_dict(sd["optim"])
         self.updates = sd["updates"]
         self.rng.bit_generator.state = sd["rng"]

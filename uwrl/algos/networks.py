@@ -157,7 +157,8 @@ class QNetwork(nn.Module):
         if channels_last:
             self.to(memory_format=torch.channels_last)
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs: torch.Tensor, with_features: bool = False):
+        """Q (or logits); ``with_features``: also the torso's output (an auxiliary head's input)."""
         x = obs.float() / 255.0 if obs.dtype == torch.uint8 else obs.float() * self.obs_scale
         if self.channels_last and x.dim() == 4:
             x = x.contiguous(memory_format=torch.channels_last)
@@ -166,8 +167,10 @@ class QNetwork(nn.Module):
         f = f.float()                     # heads in fp32: bf16 would quantise Q (0.125 apart near 20)
         if self.dueling:
             a = self.adv(f)
-            return self.value(f) + a - a.mean(-1, keepdim=True)
-        return self.head(f)
+            out = self.value(f) + a - a.mean(-1, keepdim=True)
+        else:
+            out = self.head(f)
+        return (out, f) if with_features else out
 
 
 def build_q_network(name: str, obs_shape: tuple[int, ...], n_actions: int, dueling: bool,

@@ -67,7 +67,7 @@ class DistillTrainer(FrameTrainer):
                                   algo.expert_action(labels, core), student)
                 if algo.discrete:
                     action = action.astype(np.int64)
-                    self.agree.append(float(labels[np.arange(n), student].mean()))
+                    self.agree.append(float(algo.optimal(labels)[np.arange(n), student].mean()))
                 self.expert_share.append(float(use_expert.mean()))
                 algo.observe(obs, labels)
                 nxt, reward, term, trunc, info = core.step(action)
@@ -83,7 +83,7 @@ class DistillTrainer(FrameTrainer):
         if self.frames >= self.A.learning_starts:
             self.update_debt += self.T.frames_per_batch * self.A.updates_per_frame
             while self.update_debt >= 1:
-                self.rows.append(self.algo.update())
+                self.rows.append(self.algo.update(self.frames))
                 self.update_debt -= 1
 
     def row(self, seconds: float) -> dict:
