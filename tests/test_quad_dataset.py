@@ -135,3 +135,13 @@ def test_bad_quad_dataset_settings_fail_in_one_line(override, expect):
         validate(compose_cfg(["dataset=quad_tiny", override]))
     msg = one_line(e.value)
     assert expect in msg and "\n" not in msg and "fix" in msg, msg
+
+
+def test_make_dataset_refuses_water_types_on_a_quad_dataset_in_one_line(capsys):
+    from uwrl.cli.dataset import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["dataset=quad_tiny", "dataset.water_types=[coastal_1C]", "progress=false"])
+    assert e.value.code == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "the quadrotor records no water (fix: drop dataset.water_types)" in err[0], err
