@@ -8,6 +8,7 @@ from uwrl.build import make_core, make_task_core
 from uwrl.config import validate
 from uwrl.registry import TASKS
 from uwrl.sim.hydrodynamics import FossenModel
+from uwrl.sim.optics import load_water
 from uwrl.sim.randomize import DomainRandomization, PlayedDraws, vary_params
 from uwrl.sim.vehicles import load_vehicle
 
@@ -70,6 +71,11 @@ def test_same_seed_same_draws_other_seed_other_draws_and_each_part_reaches_the_s
             assert sim.thrusters.forward_max[0] == pytest.approx(51.485 * d["thrust_scale"])   # T200 16 V maximum
             assert np.allclose(sim.current.mean[0], d["current_ned"]) and 0 <= d["current_speed"] <= 0.3
             assert sim.optics.depth_offset == d["depth_offset_m"] and sim.optics.noise_std == d["noise_std"]
+            assert sim.optics.light_intensity == d["light_intensity"] and sim.optics.marine_snow == d["marine_snow"]
+            preset = load_water(d["water"])
+            np.testing.assert_allclose(sim.water.beta_B, preset.c * d["attenuation_scale"], rtol=1e-12)
+            np.testing.assert_allclose(sim.water.backscatter_inf(3.0), preset.backscatter_inf(3.0) * d["backscatter_scale"],
+                                       rtol=1e-12)
             vb, wu = (load_vehicle("bluerov2_heavy", {"parameter_set": s}) for s in ("vonbenzon2022", "wu2018"))
             w = d["damping_blend"]
             assert np.allclose(sim.params.damping_quadratic, (1 - w) * vb.damping_quadratic + w * wu.damping_quadratic)
