@@ -58,8 +58,10 @@ def main(argv=None) -> int:
     dump_json(a.out, {"machine": info, "train_settings": TRAIN, "rows": rows}, indent=2)
     print(f"\nuwrl bench on {info['cpu']} ({info['cores']} cores), torch {info['torch']}, "
           f"load average {load_before[0]} at start, {info['load_avg_1_5_15min'][0]} at end")
-    print(f"  {'bench':<52} {'envs':>5} {'frames/s':>10} {'ratio':>7}")
-    for r in [r for r in rows if "updates_per_s" not in r and "skipped" not in r]:
+    main_rows = [r for r in rows if "updates_per_s" not in r and "skipped" not in r]
+    if main_rows:
+        print(f"  {'bench':<52} {'envs':>5} {'frames/s':>10} {'ratio':>7}")
+    for r in main_rows:
         ratio = next((r[k] for k in ("ratio_to_one_by_one", "ratio_to_sb3", "ratio_to_bare_render", "scaling_to_1",
                                           "ratio_to_fp32") if k in r), None)
         rate = r.get("frames_per_s", r.get("steps_per_s"))
@@ -68,13 +70,13 @@ def main(argv=None) -> int:
         print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {rate:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}{extra}")
     learner = [r for r in rows if "updates_per_s" in r or "skipped" in r]
     if learner:
-        print(f"\n  {'pixel DQN learner (arm_dqn_a network)':<52} {'updates/s':>10} {'frames/s':>10} "
+        print(f"\n  {'pixel DQN learner (arm_dqn_a network)':<62} {'updates/s':>10} {'frames/s':>10} "
               f"{'collect':>8} {'ratio':>7}")
         for r in learner:
             if "skipped" in r:
-                print(f"  {r['bench']:<52} skipped: {r['skipped']}")
+                print(f"  {r['bench']:<62} skipped: {r['skipped']}")
                 continue
-            print(f"  {r['bench']:<52} {r['updates_per_s']:>10.1f} {r['frames_per_s']:>10.1f} "
+            print(f"  {r['bench']:<62} {r['updates_per_s']:>10.2f} {r['frames_per_s']:>10.1f} "
                   f"{r['collect_frames_per_s']:>8.0f} {r['ratio_to_fp32']:>6.2f}x")
         print(f"  (frames/s: the training path at {learner[0].get('updates_per_frame', 0.25)} updates per frame; "
               f"collect: the collector alone; ratio: updates/s to fp32)")
