@@ -416,6 +416,18 @@ class _Composer:
         self._r, self._t, self._tb, self._img, self._z, self._lit = (np.empty(shape, np.float32) for _ in range(6))
         self._idx = np.empty(shape, np.int32)
         self._dec_s = _DECODE8 * _S                                     # J * 65535 per uint8 value
+        # the usual case (irradiance point, every K_d, beta_D, beta_B > 0) takes all three channels in
+        # one pass of each operation: the same float32 operations on (3, H, W) stacks, ~3x fewer calls
+        self._stacked = (cfg.irradiance == "point" and min(self._kd) > 0.0 and min(self._bD) > 0.0
+                         and min(self._bB) > 0.0)
+        if self._stacked:
+            col = lambda v: np.asarray(v, np.float32).reshape(3, 1, 1)   # noqa: E731
+            self._nbD, self._nbB, self._nkd = col([-v for v in self._bD]), col([-v for v in self._bB]), \
+                col([-v for v in self._kd])
+            self._t3, self._tb3, self._img3 = (np.empty((3,) + tuple(shape), np.float32) for _ in range(3))
+            self._u8 = np.empty((3,) + tuple(shape), np.uint8)
+            self._idx3 = np.empty((3,) + tuple(shape), np.int32)
+        self._B_key, self._B = None, None
 
     def __call__(self, planes, range_m: np.ndarray, out: np.ndarray, hit=None, camera_depth: float | None = None,
                  ray_down: np.ndarray | None = None, linear_out: np.ndarray | None = None) -> np.ndarray:
@@ -428,7 +440,12 @@ class _Composer:
         z_cam, per_point = _depths(self.cfg, camera_depth, ray_down)
         if per_point:
             _point_depth(r, z_cam, ray_down, zp)
-        B = self.water.backscatter_inf(z_cam if self.cfg.irradiance != "none" else 0.0)
+        zB = z_cam if self.cfg.irradiance != "none" else 0.0
+        if zB != self._B_key:                           # B_inf changes with the camera's depth only
+            self._B_key, self._B = zB, self.water.backscatter_inf(zB)
+        B = self._B
+        if per_point and self._stacked:
+            return self._stacked_point(planes, r, zp, B, out, linear_out)
         for c in range(3):
             kd, bD, bB = self._kd[c], self._bD[c], self._bB[c]
             BS = np.float32(B[c]) * _S
@@ -461,6 +478,31 @@ class _Composer:
                 np.divide(img, _S, out=linear_out[..., c])
             _encode_scaled(img, out[c], idx)
         return out
+
+    def _stacked_point(self, planes, r, zp, B, out, linear_out):
+        """The per-channel loop's ``point`` branch (K_d, beta_D, beta_B > 0) on (3, H, W) stacks: the same
+        float32 operations in the same order, so the same bits."""
+        import cv2
+
+        t, tb, img, u8 = self._t3, self._tb3, self._img3, self._u8
+        H, W = self.shape
+        BS = np.asarray([np.float32(B[c]) * _S for c in range(3)], np.float32).reshape(3, 1, 1)
+        np.multiply(r, self._nbD, out=t)                # t = exp(-beta_D r - K_d z_p)
+        np.multiply(zp, self._nkd, out=tb)
+        t += tb
+        np.exp(t, out=t)
+        np.copyto(u8, planes)                           # J * 65535 through the 256-entry table
+        cv2.LUT(u8.reshape(3 * H, W), self._dec_s, dst=img.reshape(3 * H, W))
+        img *= t
+        np.multiply(self._nbB, r, out=tb)               # B (1 - t_B) = t_B (-B) + B
+        np.exp(tb, out=tb)
+        np.multiply(tb, -BS, out=tb)
+        tb += BS
+        img += tb
+        if linear_out is not None:
+            for c in range(3):
+                np.divide(img[c], _S, out=linear_out[..., c])
+        return _encode_scaled(img, out, self._idx3)
 
 
 class UnderwaterImager:
