@@ -275,8 +275,9 @@ def transmission(range_m: np.ndarray, beta) -> np.ndarray:
     return t
 
 
-def gaussian_blur(img: np.ndarray, sigma: float) -> np.ndarray:
-    """Separable Gaussian blur of (H, W[, C]) float32 with edge replication (radius 3 sigma)."""
+def gaussian_blur(img: np.ndarray, sigma: float, axes: tuple[int, int] = (0, 1)) -> np.ndarray:
+    """Separable Gaussian blur of (H, W[, C]) float32 with edge replication (radius 3 sigma); ``axes``: the
+    image's rows and columns (``(1, 2)`` for a channel-first stack)."""
     if sigma <= 0:
         return img
     rad = max(1, int(np.ceil(3.0 * sigma)))
@@ -284,7 +285,8 @@ def gaussian_blur(img: np.ndarray, sigma: float) -> np.ndarray:
     k = np.exp(-0.5 * (x / sigma) ** 2)
     k /= k.sum()
     out = np.asarray(img, np.float32)
-    for axis in (0, 1):
+    tmp = np.empty(out.shape, np.float32)
+    for axis in axes:
         pad = [(0, 0)] * out.ndim
         pad[axis] = (rad, rad)
         padded = np.pad(out, pad, mode="edge")
@@ -293,7 +295,7 @@ def gaussian_blur(img: np.ndarray, sigma: float) -> np.ndarray:
         acc = np.zeros_like(out)
         for i, w in enumerate(k):
             sl[axis] = slice(i, i + n)
-            acc += w * padded[tuple(sl)]
+            acc += np.multiply(w, padded[tuple(sl)], out=tmp)
         out = acc
     return out
 
@@ -303,7 +305,13 @@ def add_marine_snow(img: np.ndarray, n: int, rng: np.random.Generator, radius_px
     """Blend n bright Gaussian specks (seeded by rng) over an (H, W, 3) float image in [0, 1]."""
     if n <= 0:
         return img
-    H, W = img.shape[:2]
+    alpha = _snow_alpha(img.shape[:2], n, rng, radius_px, brightness)
+    return img + alpha[..., None] * (1.0 - img)
+
+
+def _snow_alpha(shape, n: int, rng: np.random.Generator, radius_px, brightness) -> np.ndarray:
+    """(H, W) float32 opacity of n specks drawn from rng (add_marine_snow's draws, in its order)."""
+    H, W = shape
     cy, cx = rng.uniform(0, H, n), rng.uniform(0, W, n)
     r = rng.uniform(*radius_px, n)
     a = rng.uniform(*brightness, n)
@@ -317,7 +325,7 @@ def add_marine_snow(img: np.ndarray, n: int, rng: np.random.Generator, radius_px
             continue
         g = a[i] * np.exp(-((yy[y0:y1] - cy[i]) ** 2 + (xx[:, x0:x1] - cx[i]) ** 2) / (2 * r[i] ** 2))
         alpha[y0:y1, x0:x1] = np.maximum(alpha[y0:y1, x0:x1], g)
-    return img + alpha[..., None] * (1.0 - img)
+    return alpha
 
 
 def _point_depth(r: np.ndarray, camera_depth: float, ray_down: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -526,6 +534,8 @@ class UnderwaterImager:
         camera_depth: NED z of the camera (m); ray_down: (H, W) NED-down component of each pixel's unit
         ray (``Camera.ray_down``); unit_rays: (H, W, 3) optical-frame unit rays (``Camera.unit_rays``, needed
         with the vehicle light); out: (3, H, W) uint8, returned."""
+        if self.effects and self.cfg.light_intensity == 0 and self._compose._stacked and ray_down is not None:
+            return self._effects_stacked(rgb_chw, range_m, out, hit, rng, camera_depth, ray_down)
         if self.effects:
             img = underwater(np.moveaxis(rgb_chw, 0, -1), range_m, self.water, self.cfg, rng, hit=hit,
                              camera_depth=camera_depth, ray_down=ray_down, unit_rays=unit_rays)["image"]
@@ -534,6 +544,62 @@ class UnderwaterImager:
         if rgb_chw.dtype != np.uint8:
             raise ValueError(f"optics: UnderwaterImager takes a uint8 image, got {rgb_chw.dtype} (fix: the render's uint8 RGB)")
         return self._compose(rgb_chw, range_m, out, hit, camera_depth, ray_down)
+
+
+    def _effects_stacked(self, planes, range_m, out, hit, rng, camera_depth, ray_down) -> np.ndarray:
+        """:func:`underwater`'s forward scatter, snow and noise (no vehicle light; irradiance point, every
+        coefficient > 0) on (3, H, W) stacks: the same float32 operations in the same order and the same
+        draws, so the same bits, without (H, W, 3) broadcasts and the per-channel transmission copies."""
+        import cv2
+
+        cfg, cp = self.cfg, self._compose
+        H, W = self.shape
+        f32 = np.float32
+        if cfg.forward_scatter > 0 and cfg.blur_sigma_px > 0:
+            r = np.asarray(range_m, f32)
+            if hit is not None:
+                r = np.where(hit, r, f32(np.inf))
+            z_cam, _ = _depths(cfg, camera_depth, ray_down)
+            t, tb, J = cp._t3, cp._tb3, cp._img3
+            np.multiply(cp._nbD, r, out=t)
+            np.exp(t, out=t)
+            np.multiply(cp._nbB, r, out=tb)
+            np.exp(tb, out=tb)
+            np.copyto(cp._u8, planes)
+            cv2.LUT(cp._u8.reshape(3 * H, W), _DECODE8, dst=J.reshape(3 * H, W))
+            zp = _point_depth(r, z_cam, np.asarray(ray_down, f32), cp._z)
+            dimming = np.multiply(cp._nkd, zp)
+            J *= np.exp(dimming, out=dimming)
+            B = np.asarray(self.water.backscatter_inf(z_cam), f32).reshape(3, 1, 1)
+            back = np.subtract(1.0, tb, out=tb)
+            np.multiply(B, back, out=back)
+            direct = J * t
+            wb = 1.0 - np.exp(-f32(cfg.forward_scatter) * np.where(np.isfinite(r), r, 0.0))
+            blurred = gaussian_blur(direct, cfg.blur_sigma_px, axes=(1, 2))
+            blurred -= direct
+            blurred *= wb
+            direct += blurred
+            direct += back
+            np.clip(direct, f32(0.0), f32(1.5), out=direct)
+            direct *= _S
+            img8 = _encode_scaled(direct, np.empty((3, H, W), np.uint8), cp._idx3)
+        else:
+            img8 = cp(planes, range_m, np.empty((3, H, W), np.uint8), hit, camera_depth, ray_down)
+        img = img8.astype(f32) / f32(255.0)
+        if cfg.marine_snow > 0 or cfg.noise_std > 0:
+            if rng is None:
+                raise ValueError("optics: marine_snow/noise_std need a seeded rng (fix: pass rng=np.random.default_rng(seed))")
+            if cfg.marine_snow > 0:
+                alpha = _snow_alpha((H, W), cfg.marine_snow, rng, cfg.snow_radius_px, cfg.snow_brightness)
+                img = img + alpha * (1.0 - img)
+            if cfg.noise_std > 0:      # drawn (H, W, 3) as underwater() draws them
+                img += np.moveaxis(rng.normal(0.0, cfg.noise_std, (H, W, 3)).astype(f32), -1, 0)
+            np.clip(img, 0.0, 1.0, out=img)
+        img *= 255.0
+        np.rint(img, out=img)
+        np.clip(img, 0, 255, out=img)
+        np.copyto(out, img, casting="unsafe")
+        return out
 
 
 def to_uint8(img: np.ndarray) -> np.ndarray:
