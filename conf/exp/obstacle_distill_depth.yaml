@@ -9,8 +9,8 @@
 #   - one frame, no velocity: the task stacks no frames; the expert's labels also depend on the
 #     vehicle's velocity (0.4 s to settle a yaw-rate step), which the student must read off the image;
 #   - obstacle_cnn (2x2 pool + four stride-2 convolutions) instead of CtrlNet: 3x cheaper updates.
-# Budget sized for <= 30 min on one thread, labelling included (measured at load 6-9 on the 2-core
-# machine: ~25 frames/s while the expert drives before the first update, ~8-11 with the updates; the
+# Budget sized for <= 30 min on one thread, labelling included, on the 2-core machine shared at load
+# 6-12: ~25 frames/s while the expert drives before the first update, 6-11 with the updates (the
 # expert's labels cost ~6.5 ms a frame, 7 % of the wall); measured figures: docs/results.md.
 defaults:
   - /shared/obstacle_distill
@@ -21,11 +21,11 @@ task:
   observation: depth
 algo:
   network: obstacle_cnn_invdepth
-  buffer_size: 14000       # every labelled frame of the run (float32 416x128: 3.0 GB when full)
+  buffer_size: 8000        # every labelled frame of the run (float32 416x128: 1.7 GB when full)
   updates_per_frame: 0.1   # 64-frame batches: each labelled frame is drawn ~6 times
   beta_frames: 7000
 trainer:
-  total_frames: 14000
+  total_frames: 7000
   eval_every_frames: 7000
   checkpoint_every_frames: 7000
   save_buffer: false       # gigabytes of depth frames; a resume refills
