@@ -226,6 +226,14 @@ def test_imager_and_view_list_equal_the_reference_functions():
             UnderwaterImager(water, optics, 33, 65)(rgba.transpose(2, 0, 1)[:3], rng_m, out, hit=hit, camera_depth=2.0,
                                                     ray_down=down)
             assert np.array_equal(out, ref.transpose(2, 0, 1)), (water, optics)
+    for optics in ({"forward_scatter": 0.3, "blur_sigma_px": 1.5, "noise_std": 0.02, "marine_snow": 40},
+                   {"forward_scatter": 0.2, "blur_sigma_px": 2.5, "depth_offset": 8.0}, {"noise_std": 0.01, "marine_snow": 5}):
+        ref = to_uint8(underwater(rgba[..., :3], rng_m, "coastal_3C", optics, np.random.default_rng(9), hit=hit,
+                                  camera_depth=2.0, ray_down=down)["image"])       # blur, snow, noise: their own path
+        out = np.empty((3, 33, 65), np.uint8)
+        UnderwaterImager("coastal_3C", optics, 33, 65)(rgba.transpose(2, 0, 1)[:3], rng_m, out, hit=hit,
+                                                       rng=np.random.default_rng(9), camera_depth=2.0, ray_down=down)
+        assert np.array_equal(out, ref.transpose(2, 0, 1)), optics
     cam = Camera(CameraConfig(mount_position=MOUNT, mount_rpy=(0.1, -0.2, 0.3)))
     for _ in range(20):
         q = rng.standard_normal(4)
