@@ -193,3 +193,16 @@ def test_privileged_state_holds_the_end_effectors_and_the_target():
     assert np.allclose(s[:, :4], ee.reshape(4, 4)) and np.allclose(s[:, 4:6], core.target)
     near = np.linalg.norm(s[:, 6:8], axis=1)
     assert np.allclose(near, np.linalg.norm(ee - core.target[:, None], axis=-1).min(1), atol=1e-6)
+
+
+def test_lowest_credit_costs_never_step_farther():
+    core = _core(n=16, seed=8)                                 # the seed's sign reward and its "sum < -1 ends" rule
+    planner = ArmPlanner(PLAN)
+    planner.attach_core(core)
+    _, cost = planner.costs(lowest_credit=True)
+    d = planner._one_step_distance(core, np.arange(16))
+    now = np.linalg.norm(end_effectors(core.q, core.g) - core.target[:, None], axis=-1).min(1)
+    farther = d > now[:, None] + 1e-6
+    assert np.isfinite(cost).any(1).all() and not (np.isfinite(cost) & farther).any()
+    _, cost_now = planner.costs()                              # credit 1 at the start: a farther move may be planned
+    assert (np.isfinite(cost_now) | ~np.isfinite(cost)).all()  # whatever credit 0 plans, credit 1 plans too

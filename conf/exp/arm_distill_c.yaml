@@ -7,3 +7,8 @@ defaults:
 task:                      # the seed's task settings of agent C (with the shared ones: dtheta 0.1 rad,
   noise_std: 20.0           #   success radius 0.15 m, 100 steps, 84x84x4 frames, sign reward)
   target_speed: 0.01         # m per step
+algo:
+  expert_settings:
+    replan_distance: 0.05  # m the target drifts before the planner's field is redone (about every 5
+                           #   steps); every step would cost ~30 ms per arm and step (measured: 1.9 ms
+                           #   per frame for agent A, one field per ~15-step episode): most of 30 min

@@ -10,6 +10,10 @@ defaults:
 
 algo:
   network: arm_cnn_s4      # ~4x faster per update than arm_cnn on one thread (58 against 220 ms at batch 64)
+  label: set               # the optimal set, a constant lr, no privileged-state read-out: what a few
+  aux_weight: 0.0          #   minutes buy best (docs/results.md)
+  lr_decay_frames: 0
+  buffer_size: 100000
   lr: 2.0e-3
   batch_size: 128
   learning_starts: 1000

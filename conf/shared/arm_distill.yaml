@@ -1,7 +1,8 @@
 # @package _global_
 # Teacher-student distillation on seed 002's arm task (issue 14): the privileged shortest-path
-# planner (algo=arm_planner) labels every observation the student visits with its set of optimal
-# actions; the student (algo=dagger) sees only the task's 84x84 luma frames and acts greedily.
+# planner (algo=arm_planner) labels every observation the student visits with its steps to the
+# goal after each action; the student (algo=dagger) sees only the task's 84x84 luma frames and
+# acts greedily.
 # Included by conf/exp/arm_distill_{a,b,c}.yaml (not an experiment itself), which fix the task.
 defaults:
   - override /sim: arm2d
@@ -20,22 +21,28 @@ task:                      # the seed's task settings, unchanged (the variant fi
   success_bonus: 0.0
 algo:
   expert: arm_planner
-  network: arm_cnn         # stride-2 CoordConv CNN at the native 84x84
+  network: arm_cnn_s4      # stride-4 CoordConv CNN at the native 84x84 (~4x cheaper per update than arm_cnn)
   hidden: 256
   frames: 1                # the newest frame: the labels are a function of the current state
-  lr: 1.0e-3
-  batch_size: 64
-  buffer_size: 100000
+  label: cost              # every move labelled by the planner's steps to the goal after it ...
+  temperature: 1.0         # ... softmax(-steps / 1): a move one step worse weighs 1/e of the best
+  lowest_credit: true      # ... planned as if no farther step were left: labels the frame alone explains
+  aux_weight: 0.5          # plus a read-out of the end effectors and target from the torso (0.1 m units)
+  lr: 2.0e-3
+  lr_end: 1.0e-4           # linear decay over the run, so the final student is not a noisy iterate
+  lr_decay_frames: 120000
+  batch_size: 128
+  buffer_size: 120000      # every labelled frame of the run (uint8, ~0.85 GB)
   learning_starts: 2000
-  updates_per_frame: 0.25
+  updates_per_frame: 0.06
   beta_start: 1.0
   beta_end: 0.0
-  beta_frames: 20000
+  beta_frames: 30000
 trainer:
-  total_frames: 40000       # sized for <= 30 min on one thread; measured figures: docs/results.md
-  num_envs: 64
-  frames_per_batch: 64
-  eval_every_frames: 10000
-  eval_episodes: 100
+  total_frames: 120000      # sized for <= 30 min on one thread; measured figures: docs/results.md
+  num_envs: 256
+  frames_per_batch: 256
+  eval_every_frames: 40000
+  eval_episodes: 50
   final_eval_episodes: 100
-  checkpoint_every_frames: 20000
+  checkpoint_every_frames: 60000
