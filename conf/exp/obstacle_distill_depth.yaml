@@ -11,7 +11,7 @@
 #   - obstacle_cnn (2x2 pool + four stride-2 convolutions) instead of CtrlNet: 3x cheaper updates.
 # Budget sized for <= 30 min on one thread, labelling included, on the 2-core machine shared at load
 # 6-12: ~25 frames/s while the expert drives before the first update, 6-11 with the updates (the
-# expert's labels cost ~6.5 ms a frame, 7 % of the wall); measured figures: docs/results.md.
+# expert's labels cost 6.5-10 ms a frame, 5-7 % of the wall); measured figures: docs/results.md.
 defaults:
   - /shared/obstacle_distill
 
