@@ -305,6 +305,19 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
     by = {r["label"]: r for r in build_table(tmp_path)["rows"]}
     assert by["d3qn (a) simulator depth"]["distance_made_good"] == 12.0
     assert by["d3qn (a) evaluated on GeoNet-with-navigation-poses depth"]["distance_made_good"] == 7.0
+    # a newer straight-ahead run on the first 10 test scenes does not displace the 50-scene one, and a
+    # row scored on 10 scenes gets no ratio to a straight ahead scored on 50
+    for name, made_good, n in (("2026-01-04_00-00-00", 6.0, 50), ("2026-01-05_00-00-00", 8.0, 10)):
+        d = _fake_run(tmp_path, "obstacle_straight", name, made_good, task)
+        m = json.loads(d.joinpath("metrics.json").read_text())
+        d.joinpath("metrics.json").write_text(json.dumps({**m, "eval/episodes": n}))
+    d = _fake_run(tmp_path, "obstacle_expert", "2026-01-01_00-00-00", 15.0, task)
+    d.joinpath("metrics.json").write_text(json.dumps({**json.loads(d.joinpath("metrics.json").read_text()),
+                                                      "eval/episodes": 10}))
+    by = {r["label"]: r for r in build_table(tmp_path)["rows"]}
+    assert by["straight ahead"]["distance_made_good"] == 6.0
+    expert = next(r for r in by.values() if r["run"].startswith(str(d)))
+    assert expert["vs_straight"] is None
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
     with pytest.raises(ValueError, match="max_steps"):
         build_table(tmp_path)

@@ -65,12 +65,19 @@ APPEARANCE = ("texture", "texture_tile", "texture_margin")   # scene keys that c
 
 def latest_run(outputs: Path, exp: str, subs: str | tuple[str, ...] = "") -> Path | None:
     """The newest run of ``exp`` that holds one of the evaluations ``subs`` ("": its own final one),
-    finished and not marked failed."""
+    finished and not marked failed, among those scored on the most test episodes (a quick run on
+    the first few test scenes must not displace the full test as the row)."""
     from uwrl.train.status import is_failed, is_finished
 
     subs = (subs,) if isinstance(subs, str) else subs
-    done = sorted(p for p in (outputs / exp).glob("*") if not is_failed(p) and any(is_finished(p / d) for d in subs))
-    return done[-1] if done else None
+    done = [p for p in (outputs / exp).glob("*") if not is_failed(p) and any(is_finished(p / d) for d in subs)]
+    return max(done, key=lambda p: (_episodes(p, subs), p.name), default=None)
+
+
+def _episodes(run: Path, subs: tuple[str, ...]) -> int:
+    """Test episodes of the first of ``subs`` that ``run`` holds (0 when its metrics do not say)."""
+    path = next((run / d / "metrics.json" for d in subs if (run / d / "metrics.json").is_file()), None)
+    return int(json.loads(path.read_text()).get("eval/episodes") or 0) if path else 0
 
 
 def _pose_source(run: Path, sub: str, m: dict) -> str | None:
@@ -135,9 +142,10 @@ def build_table(outputs: Path) -> dict:
             diff = [k for k in SAME_TASK if r["task"].get(k) != first.get(k)]
             raise ValueError(f"{r['run']} ran other test episodes than {rows[0]['run']} (differs in {', '.join(diff)}) "
                              f"(fix: rerun it with the shared obstacle_closed_loop settings)")
-    straight = next((r["distance_made_good"] for r in rows if r["label"] == "straight ahead"), None)
-    for r in rows:
-        r["vs_straight"] = r["distance_made_good"] / straight if straight else None
+    straight = next((r for r in rows if r["label"] == "straight ahead"), None)
+    for r in rows:      # a ratio only on the same episodes (a row scored on fewer test scenes has none)
+        same = straight is not None and r["episodes"] == straight["episodes"]
+        r["vs_straight"] = r["distance_made_good"] / straight["distance_made_good"] if same else None
     return {"task": first, "rows": rows}
 
 
