@@ -42,3 +42,32 @@ def fail(prefix: str, exc: BaseException, code: int = 2) -> None:
         traceback.print_exception(exc)
     print(f"{prefix}: {one_line(exc)}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def table_main(name: str, report, plot, plot_file: str, argv: list[str] | None) -> int:
+    """``make <name>``: ``report``'s build_table on ``--outputs``, written as table.md, table.json
+    and ``plot(table, path)``'s PNG under ``--out`` (default ``<outputs>/<name with _>``)."""
+    import argparse
+    from pathlib import Path
+
+    from uwrl.jsonio import dump_json
+
+    p = argparse.ArgumentParser(prog=f"make {name}", description=report.__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--outputs", type=Path, default=Path("outputs"))
+    default = name.replace("-", "_")
+    p.add_argument("--out", type=Path, default=None, help=f"default: <outputs>/{default}")
+    a = p.parse_args(argv)
+    try:
+        table = report.build_table(a.outputs)
+    except USER_ERRORS as e:
+        fail(name, e, code=2)
+    out = a.out or a.outputs / default
+    out.mkdir(parents=True, exist_ok=True)
+    md = report.to_markdown(table)
+    (out / "table.md").write_text(md)
+    dump_json(out / "table.json", table, indent=2)
+    plotted = plot(table, out / plot_file)
+    print(md)
+    print(f"written: {out / 'table.md'}, {out / 'table.json'}" + (f", {out / plot_file}" if plotted else ""))
+    return 0
