@@ -51,7 +51,29 @@ def check_first_numbers(exp: str, got: dict) -> None:
         assert np.allclose(got[k], v, rtol=1e-5, atol=1e-7), (exp, k, got[k], v)
 
 
-@pytest.mark.parametrize("exp", repository_experiments())
+# Experiments that only change settings of the experiment they inherit (named beside them), whose
+# smoke run stays in the fast suite and covers their code path: their own smoke runs are `slow`.
+SETTINGS_VARIANTS = {
+    "arm_dqn_plus_b": "arm_dqn_plus_a", "arm_dqn_plus_c": "arm_dqn_plus_b",
+    "arm_dqn_b_potential": "arm_dqn_a_potential", "arm_dqn_c_potential": "arm_dqn_b_potential",
+    "quad_waypoint_depth_only": "quad_waypoint", "quad_wpnet_depth": "quad_wpnet_rgbd",
+    "d3qn_simdepth_progress": "d3qn_simdepth", "d3qn_simdepth_raycast_90min": "d3qn_simdepth",
+    "obstacle_distill_depth_90min": "obstacle_distill_depth",
+}
+
+
+def test_settings_variants_inherit_the_experiment_named():
+    """The list above cannot rot: each variant's defaults list starts with its parent, and the parent
+    is a shipped experiment."""
+    import yaml
+
+    for exp, parent in SETTINGS_VARIANTS.items():
+        defaults = yaml.safe_load((CONF_DIR / "exp" / f"{exp}.yaml").read_text())["defaults"]
+        assert defaults[0] == parent and parent in repository_experiments(), (exp, defaults)
+
+
+@pytest.mark.parametrize("exp", [pytest.param(e, marks=pytest.mark.slow) if e in SETTINGS_VARIANTS else e
+                                 for e in repository_experiments()])
 def test_every_experiment_smoke_runs(exp, train_tiny):
     final, run_dir = train_tiny(exp)
     metrics = json.loads((run_dir / "metrics.json").read_text())

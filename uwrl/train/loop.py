@@ -323,19 +323,25 @@ class Trainer:
             self.last_eval = next((r[key] for r in reversed(run.history) if key in r), float("nan"))
             bar = tqdm(total=self.total, initial=p, unit=self.unit, dynamic_ncols=True, disable=not self.cfg.logger.progress,
                        desc=self.cfg.exp_name, file=sys.stderr, mininterval=1.0 if sys.stderr.isatty() else 30.0)
-            t_row, p_row = time.perf_counter(), p
+            t_row, p_row, learn_s, aside_s = time.perf_counter(), p, 0.0, 0.0
             for batch in self.collect():
+                t_learn = time.perf_counter()
                 self.learn(batch)
+                learn_s += time.perf_counter() - t_learn
                 p = self.progress
                 end = self.at_end and p >= self.total
                 if p >= next_log or end:
                     now = time.perf_counter()
-                    row = self.log_row(now - t_row, p - p_row)
-                    t_row, p_row = now, p
+                    # what bounds the rate: the learner's share of the training wall since the last
+                    # row (validation and checkpoints aside; the rest is collection: env steps,
+                    # rendering, labelling, the policy's actions)
+                    train_s = max(now - t_row - aside_s, 1e-9)
+                    row = self.log_row(now - t_row, p - p_row) | {"time/learn_fraction": learn_s / train_s}
+                    t_row, p_row, learn_s, aside_s = now, p, 0.0, 0.0
                     run.log(self.frames_seen, row)
                     next_log += log_every
                     bar.set_postfix(**self.postfix(row), refresh=False)
-                metrics = None
+                metrics, t_aside = None, time.perf_counter()
                 if p >= next_eval or end:
                     metrics = self.validate()
                     run.log(self.frames_seen, metrics)
@@ -346,6 +352,7 @@ class Trainer:
                 if p >= next_ckpt:
                     self.periodic_checkpoint()
                     next_ckpt += ckpt_every
+                aside_s += time.perf_counter() - t_aside
                 bar.update(p - bar.n)
             if self.collector is not None:
                 self.collector.shutdown()
