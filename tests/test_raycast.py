@@ -210,7 +210,8 @@ def test_numba_backend_equals_numpy_bit_for_bit(kind):
 
 def test_backend_names_and_the_fallback_without_numba(monkeypatch):
     assert resolve_backend("auto") == "numba" and resolve_backend("numpy") == "numpy"
-    with pytest.raises(ValueError, match=r"backend must be one of auto, numba, numpy .*fix: sim.raycast_backend=auto"):
+    assert resolve_backend("torch") == "torch" and resolve_backend("numpy", "cuda") == "numpy"
+    with pytest.raises(ValueError, match=r"backend must be one of auto, numba, numpy, torch .*fix: sim.raycast_backend=auto"):
         resolve_backend("cuda")
     monkeypatch.setitem(__import__("sys").modules, "numba", None)      # numba not importable
     assert resolve_backend("auto") == "numpy"
@@ -247,5 +248,5 @@ def test_sim_renderer_raycast_render_and_observe(client):
 def test_unknown_renderer_is_a_one_line_error():
     with pytest.raises(ValueError, match=r"renderer must be one of pybullet, raycast .*fix: sim.renderer=pybullet"):
         UnderwaterConfig(renderer="opengl")
-    with pytest.raises(ValueError, match=r"raycast_backend must be one of auto, numba, numpy .*fix: sim.raycast_backend=auto"):
-        UnderwaterConfig(renderer="raycast", raycast_backend="torch")
+    with pytest.raises(ValueError, match=r"raycast_backend must be one of auto, numba, numpy, torch .*fix: sim.raycast_backend=auto"):
+        UnderwaterConfig(renderer="raycast", raycast_backend="cuda")

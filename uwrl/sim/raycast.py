@@ -28,9 +28,10 @@ pixel arrays are (rows, columns or pairs) so that per-pair factors broadcast alo
     3. rock spheres only on the rows each sphere can touch in a kept column (ragged pixel list);
     4. the seafloor as a plane when it covers the whole reachable disc, else as a box.
 Backends (``backend``, ``sim.raycast_backend``): ``numba`` (:mod:`uwrl.sim.raycast_kernel`: these steps
-compiled, column by column, the same images bit for bit), ``numpy`` (the reference, below) and ``auto``
-(numba when it imports). Rates against getCameraImage: ``make bench ARGS=--raycast-only`` (CPU only;
-there is no torch path).
+compiled, column by column, the same images bit for bit), ``numpy`` (the reference, below), ``torch``
+(:mod:`uwrl.sim.raycast_torch`: dense culling and per-pixel tracing on ``device``, a GPU's layout; the
+same surfaces to float32 rounding) and ``auto`` (torch when ``device`` resolves to cuda, else numba when
+it imports). Rates against getCameraImage: ``make bench ARGS=--raycast-only``.
 A camera inside an obstacle, a rock sphere or the seafloor box (below the floor) sees that solid
 everywhere: depth = near, hit True, segmentation = its body id (a defined output, tested).
 """
@@ -45,10 +46,11 @@ import numpy as np
 from .camera import Camera
 from .scenes import Scene
 
-__all__ = ["RaycastGeometry", "RaycastRenderer", "pybullet_body_ids", "RENDERERS", "BACKENDS", "resolve_backend"]
+__all__ = ["RaycastGeometry", "RaycastRenderer", "pybullet_body_ids", "RENDERERS", "BACKENDS", "resolve_backend",
+           "resolve_torch_device"]
 
 RENDERERS = ("pybullet", "raycast")
-BACKENDS = ("auto", "numba", "numpy")
+BACKENDS = ("auto", "numba", "numpy", "torch")
 _BIG = np.float32(1e30)                                       # "no hit" depth (finite: it carries an id)
 _NONE_BITS = np.array(_BIG).view(np.int32)
 _CIRCLE, _RECT = 0, 1
@@ -77,11 +79,15 @@ def pybullet_body_ids(scene: Scene) -> dict[int, list[int]]:
     return out
 
 
-def resolve_backend(backend: str) -> str:
-    """``auto`` -> ``numba`` when it imports, else ``numpy``; an unknown name or a missing numba is a one-line error."""
+def resolve_backend(backend: str, device: str = "cpu") -> str:
+    """``auto`` -> ``torch`` when ``device`` (auto | cpu | cuda | cuda:N, the run's) resolves to cuda, else
+    ``numba`` when it imports, else ``numpy``; an unknown name, a missing numba or a cuda device without a GPU
+    is a one-line error."""
     if backend not in BACKENDS:
         raise ValueError(f"raycast: backend must be one of {', '.join(BACKENDS)} (got {backend!r}) "
                          f"(fix: sim.raycast_backend=auto)")
+    if backend == "torch" or (backend == "auto" and device != "cpu" and resolve_torch_device(device).type == "cuda"):
+        return "torch"
     if backend == "numpy":
         return backend
     try:
@@ -92,6 +98,16 @@ def resolve_backend(backend: str) -> str:
                              "or sim.raycast_backend=numpy)") from None
         return "numpy"
     return "numba"
+
+
+def resolve_torch_device(device: str):
+    """The torch device of ``device`` (:func:`uwrl.device.resolve_device`; its one-line errors, prefixed)."""
+    from uwrl.device import resolve_device
+
+    try:
+        return resolve_device(device)
+    except ValueError as e:
+        raise ValueError(f"raycast: {e}") from None
 
 
 def _invert(body_to_obstacle: Mapping[int, int]) -> dict[int, list[int]]:
@@ -224,12 +240,16 @@ class RaycastRenderer:
 
     ``render(geoms, positions, quats)``: B scenes (one geometry, or a list of B), vehicle poses
     (B, 3) NED and (B, 4) FRD->NED xyzw -> dict of (B, H, W) ``depth``, ``range`` float32,
-    ``segmentation`` int32, ``hit`` bool. ``render_one`` takes and returns one frame. ``backend``: see
-    :func:`resolve_backend`; ``chunk`` (NumPy): cameras traced together."""
+    ``segmentation`` int32, ``hit`` bool. ``render_one`` takes and returns one frame. ``backend``, ``device``:
+    see :func:`resolve_backend`; ``chunk`` (NumPy): cameras traced together."""
 
-    def __init__(self, camera: Camera, chunk: int = 4, backend: str = "auto"):
+    def __init__(self, camera: Camera, chunk: int = 4, backend: str = "auto", device: str = "cpu"):
         self.camera = cam = camera
-        self.backend = resolve_backend(backend)
+        self.backend = resolve_backend(backend, device)
+        if self.backend == "torch":
+            from .raycast_torch import TorchRaycaster
+
+            self._torch = TorchRaycaster(cam, resolve_torch_device(device))
         self.chunk = int(chunk)   # cameras traced together: their work arrays stay in the CPU caches
         self._batch: tuple = ((), None)    # the last batch's scenes and their concatenated kernel arrays
         self.H, self.W = cam.height, cam.width
@@ -267,6 +287,8 @@ class RaycastRenderer:
                                  f"(fix: pass the previous render's dict, or out=None)")
         if self.backend == "numba":
             return self._render_kernel(geoms, C, Rm, out)
+        if self.backend == "torch":
+            return self._torch.render(geoms, C, Rm, out)
         H, W, n = self.H, self.W, self.chunk
         packed = np.empty((B, H, W), np.int32)
         # depth and body in one int32: a positive float32's bits order like its value, so the low bits
