@@ -13,7 +13,8 @@ TASK_A = {"dtheta": 0.1, "success_radius": 0.15, "noise_std": 0.0, "target_speed
           "success_bonus": 0.0, "step_cost": 0.0, "observation": "pixels"}
 
 
-def _run(root, exp, stamp, success, episodes=100, frames=0, task=None, split="test", status="ok", config="", curve=True):
+def _run(root, exp, stamp, success, episodes=100, frames=0, task=None, split="test", status="ok", config="", curve=True,
+         extra=None):
     d = root / exp / stamp
     d.mkdir(parents=True)
     (d / "config.yaml").write_text(config or "algo:\n  name: dqn\n")
@@ -21,7 +22,7 @@ def _run(root, exp, stamp, success, episodes=100, frames=0, task=None, split="te
     if status != "unfinished":
         (d / "metrics.json").write_text(json.dumps({
             "eval/success_rate": success, "eval/mean_return": 1.0, "eval/mean_length": 42.5, "eval/split": split,
-            "eval/episodes": episodes, "frames": frames, "wall_s": 600.0, "task": task or TASK_A}))
+            "eval/episodes": episodes, "frames": frames, "wall_s": 600.0, "task": task or TASK_A, **(extra or {})}))
     if frames and curve:
         (d / "history.json").write_text(json.dumps([
             {"frames": frames // 2, "wall_s": 300.0, "eval/success_rate": success / 2},
@@ -34,7 +35,8 @@ def test_the_arm_table_takes_each_experiments_newest_finished_test_run(tmp_path)
     newest = _run(tmp_path, "arm_dqn_a", "2026-01-02_00-00-00", 0.16, frames=140_000)
     _run(tmp_path, "arm_dqn_a", "2026-01-03_00-00-00", 0.90, frames=140_000, status="failed")
     _run(tmp_path, "arm_dqn_a", "2026-01-04_00-00-00", 0.90, status="unfinished")
-    _run(tmp_path, "arm_constant", "2026-01-01_00-00-00", 0.121, episodes=1000, config="algo:\n  action: [3]\n")
+    _run(tmp_path, "arm_constant", "2026-01-01_00-00-00", 0.121, episodes=1000, config="algo:\n  action: [3]\n",
+         extra={"eval/loop_rate": 0.875})
     _run(tmp_path, "arm_constant", "2026-01-02_00-00-00", 0.5, split="val", config="algo:\n  action: [4]\n")
     _run(tmp_path, "arm_distill_b", "2026-01-01_00-00-00", 0.3, frames=40_000, task={**TASK_A, "noise_std": 0.0})
     ft = _run(tmp_path, "arm_dqn_plus_a", "2026-01-01_00-00-00", 0.4, frames=20_000, task={**TASK_A, "reward": "potential"})
@@ -51,7 +53,8 @@ def test_the_arm_table_takes_each_experiments_newest_finished_test_run(tmp_path)
     assert "arm_random" not in b                               # the blind baselines run A's task only
     assert "noise_std=0.0 for 20.0" in b["arm_distill_b"]["missing"] and "success_rate" not in b["arm_distill_b"]
     md = to_markdown(t)
-    assert "| 0.160 ± 0.037 | 42.5 | 100 | 140 k | 10.0 min |" in md
+    assert "| 0.160 ± 0.037 | – | 42.5 | 100 | 140 k | 10.0 min |" in md      # scored before loops were counted
+    assert "| 0.121 ± 0.010 | 0.88 | 42.5 | 1000 ‡ |" in md
     assert "1000 ‡" in md and "(from arm_distill_a, 40 k frames)" in md and "reward reward=potential" in md
 
 

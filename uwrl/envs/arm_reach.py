@@ -130,6 +130,10 @@ class ArmReachBatch:
         self.ret = np.zeros(self.n, np.float32)
         self.dist = np.zeros(self.n, np.float32)
         self.stack = np.zeros((self.n, k, size, size), np.uint8)
+        # per joint (anchor, steps): 0 = the episode's start angle, 1 / 2 = the low / high limit a
+        # clipped move stopped at; the angle is anchor + steps * dtheta (see discrete_state)
+        self.anchor = np.zeros((self.n, 3), np.int64)
+        self.k = np.zeros((self.n, 3), np.int64)
         self.seed(seed)
 
     def seed(self, seed: int) -> None:
@@ -214,6 +218,8 @@ class ArmReachBatch:
             self._sample(idx)
             self.steps[idx] = 0
             self.ret[idx] = 0
+            self.anchor[idx] = 0
+            self.k[idx] = 0
             self.dist[idx] = self._distance(idx)
             if not self.state_obs:
                 stack = self.stack.copy()
@@ -234,7 +240,9 @@ class ArmReachBatch:
         if action.min() < 0 or action.max() >= N_ACTIONS:
             bad = action[(action < 0) | (action >= N_ACTIONS)][:4].tolist()
             raise _err(f"actions {bad} outside [0, {N_ACTIONS - 1}] (fix: one of the {N_ACTIONS} discrete actions)")
-        self.q = np.clip(self.q + self.moves[action], self.lo, self.hi)
+        moved = self.q + self.moves[action]
+        self._track_lattice(action, moved)
+        self.q = np.clip(moved, self.lo, self.hi)
         if self.s.target_speed > 0:
             self._move_target()
         joints = forward_kinematics(self.q, self.g)          # once per step: reward, frames, poses
@@ -261,6 +269,22 @@ class ArmReachBatch:
         stack[:, -1] = self._frames(joints=joints)
         self.stack = stack
         return stack, reward, terminated, truncated, info
+
+    def _track_lattice(self, action: np.ndarray, moved: np.ndarray) -> None:
+        """Update each env's (anchor, steps) for the joint its action moves: a move the limits clip
+        re-anchors that joint at the limit, any other changes its step count by the move's sign."""
+        rows, joint, sign = np.arange(self.n), action // 3, action % 3 - 1
+        m = moved[rows, joint]
+        low, high = m < self.lo[joint], m > self.hi[joint]
+        self.anchor[rows, joint] = np.where(low, 1, np.where(high, 2, self.anchor[rows, joint]))
+        self.k[rows, joint] = np.where(low | high, 0, self.k[rows, joint] + sign)
+
+    def discrete_state(self) -> np.ndarray:
+        """(N, 6) int64, one hashable row per env: the joint angles exactly, as (anchor, steps) per
+        joint. Every move is +-dtheta on one joint or a clip to a limit, so the angles stay on the
+        lattice of their anchor and two visits to one joint state give equal rows, which float
+        angles (summed in float32) would not always do. The evaluation's ``loop_rate`` reads it."""
+        return np.concatenate([self.anchor, self.k], 1)
 
     def _move_target(self) -> None:
         """Constant-speed drift that turns back where the target would leave the reachable set."""

@@ -11,8 +11,9 @@ of its experiment under ``--outputs`` (``metrics.json``, not marked failed, scor
 seeds); an experiment without one is a row naming the command that makes it. ``arm_dqn_plus_a_potential``
 (uwrl's reward, the seed's early end off) is its own row under A.
 
-Columns: test success rate (± its binomial standard error), mean episode length in steps, test
-episodes, the run's training frames and wall time (whole run, final evaluation included). A run
+Columns: test success rate (± its binomial standard error), the loop rate (test episodes that
+revisit a joint state: a greedy policy's cycles; "–" for runs scored before it was reported),
+mean episode length in steps, test episodes, the run's training frames and wall time (whole run, final evaluation included). A run
 started from another (``algo.init_from``, ``init_from.json`` in its directory) names its source.
 A run scored on other episodes than the seed's task of its agent (``conf/exp/arm_dqn_<x>.yaml``:
 another noise, target motion, radius, step size, length, frames or image size) is listed without
@@ -28,6 +29,9 @@ import functools
 import json
 import math
 from pathlib import Path
+
+from uwrl.reports.runs import frames_text as _frames
+from uwrl.reports.runs import wall_text as _wall
 
 AGENTS = {"a": "A (ideal)", "b": "B (image noise)", "c": "C (noise, moving target)"}
 # (experiment, "{x}": per agent; label)
@@ -101,7 +105,7 @@ def _row(exp: str, label: str, run: Path | None, task: dict) -> dict:
     n = int(m.get("eval/episodes") or 0)
     p = float(m["eval/success_rate"])
     row.update({"success_rate": p, "success_se": math.sqrt(p * (1 - p) / n) if n else None,
-                "mean_steps": m.get("eval/mean_length"), "episodes": n, "frames": int(m.get("frames", 0)),
+                "loop_rate": m.get("eval/loop_rate"), "mean_steps": m.get("eval/mean_length"), "episodes": n, "frames": int(m.get("frames", 0)),
                 "wall_s": float(m.get("wall_s", 0.0)),
                 "reward": {k: ran[k] for k in REWARD_KEYS if k in ran and k in task and ran[k] != task[k]}})
     src = run / "init_from.json"
@@ -123,14 +127,6 @@ def build_table(outputs: Path) -> dict:
     return {"agents": out}
 
 
-def _wall(s: float) -> str:
-    return f"{s:.0f} s" if s < 60 else f"{s / 60:.1f} min"
-
-
-def _frames(n: int) -> str:
-    return "–" if not n else (f"{n / 1000:.0f} k" if n >= 10_000 else str(n))
-
-
 def to_markdown(t: dict) -> str:
     lines = ["Seed 002 arm agents on the test seeds of their task (dtheta, radius, steps, frames as "
              "`conf/exp/arm_dqn_<x>.yaml`); success ± binomial standard error.", ""]
@@ -139,13 +135,13 @@ def to_markdown(t: dict) -> str:
         lines += [f"**Agent {a['name']}**: noise {task['noise_std']} grey levels, target {task['target_speed']} m/step, "
                   f"radius {task['success_radius']} m, {task['max_steps']} steps, dtheta {task['dtheta']} rad, "
                   f"reward {task['reward']}", "",
-                  "| method | test success | mean steps | episodes | frames | wall | run |",
-                  "|---|---:|---:|---:|---:|---:|---|"]
+                  "| method | test success | loop rate | mean steps | episodes | frames | wall | run |",
+                  "|---|---:|---:|---:|---:|---:|---:|---|"]
         counts = [r["episodes"] for r in a["rows"] if "missing" not in r]
         usual = max(set(counts), key=counts.count) if counts else None
         for r in a["rows"]:
             if "missing" in r:
-                lines.append(f"| {r['label']} | {r['missing']} | | | | | |")
+                lines.append(f"| {r['label']} | {r['missing']} | | | | | | |")
                 continue
             label = r["label"]
             if r.get("reward"):
@@ -155,8 +151,9 @@ def to_markdown(t: dict) -> str:
                 label += f" (from {Path(src['run']).parent.name}, {_frames(src.get('frames', 0))} frames)"
             se = "" if r["success_se"] is None else f" ± {r['success_se']:.3f}"
             steps = "–" if r["mean_steps"] is None else f"{r['mean_steps']:.1f}"
+            loops = "–" if r.get("loop_rate") is None else f"{r['loop_rate']:.2f}"
             n = f"{r['episodes']}" + (" ‡" if r["episodes"] != usual else "")
-            lines.append(f"| {label} | {r['success_rate']:.3f}{se} | {steps} | {n} | {_frames(r['frames'])} "
+            lines.append(f"| {label} | {r['success_rate']:.3f}{se} | {loops} | {steps} | {n} | {_frames(r['frames'])} "
                          f"| {_wall(r['wall_s'])} | `{r['run']}` |")
         if any(c != usual for c in counts):
             lines += ["", f"‡ another number of test episodes than the other rows' {usual}: another draw of "

@@ -35,8 +35,9 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
 
     Metrics: success rate and the rate of every other boolean the task reports (``collision``,
     ``escape``, ``success_10cm`` ...), mean return and length, mean max-Q (value-based
-    policies), ``control_hz`` (vehicle steps per wall-clock second of the whole loop: render,
-    perception and policy, the batch of ``n_episodes`` together), the mean final value of each
+    policies), ``loop_rate`` where the core has a ``discrete_state()`` (hashable rows: the
+    fraction of episodes that come back to a state they were in), ``control_hz`` (vehicle
+    steps per wall-clock second of the whole loop: render, perception and policy, the batch of ``n_episodes`` together), the mean final value of each
     of the core's ``final_values`` (per-episode quantities the task declares); where the task reports ``distance`` (to a goal), the
     final distance, the time to first come within each of ``core.success_radii`` and the path
     length of the first three pose entries (the position). The first ``keep`` episodes'
@@ -66,6 +67,12 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     pos_prev = core.pose_vector()[:, :3].astype(np.float64)
     path = np.zeros(n)
     maxq_sum, maxq_count = 0.0, 0
+    # a core with a discrete state (the arm's joint lattice) gives the loop rate: the fraction of
+    # episodes that revisit a state they were in, where a deterministic greedy policy may cycle
+    discrete_state = getattr(core, "discrete_state", None)
+    if discrete_state is not None:
+        visited = [{s.tobytes()} for s in discrete_state()]
+        looped = np.zeros(n, bool)
     camera = core.camera_topic is not None
     row = (lambda o, i: {k: v[i] for k, v in o.items()}) if isinstance(obs, dict) else (lambda o, i: o[i])
     frame = lambda o, i: np.array(core.camera_frame(row(o, i)))  # noqa: E731
@@ -131,6 +138,11 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
             for rad, t_arr in arrive.items():
                 first = active & np.isnan(t_arr) & (d < rad)
                 t_arr[first] = length[first] * dt
+        if discrete_state is not None:
+            for i, s in zip(np.flatnonzero(active & ~looped), discrete_state()[active & ~looped]):
+                key = s.tobytes()
+                looped[i] = key in visited[i]
+                visited[i].add(key)
         pos = np.asarray(info["pose"], np.float64)[:, :3]
         path[active] += np.linalg.norm(pos - pos_prev, axis=1)[active]
         pos_prev = pos
@@ -155,6 +167,8 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
         metrics[f"{k}_std"] = float(v.std())
     if maxq_count:
         metrics["mean_max_q"] = maxq_sum / maxq_count
+    if discrete_state is not None:
+        metrics["loop_rate"] = float(looped.mean())
     for k, v in sorted(flags.items()):
         if k != "success":
             metrics[f"{k}_rate"] = float(v.mean())
