@@ -10,7 +10,7 @@ EPISODE ?=
 DATASET ?=
 RUNS  ?=
 
-.PHONY: help venv train sweep tune dataset eval replay bench depth-table obstacle-table arm-table test test-full clean
+.PHONY: help venv train sweep tune dataset eval replay bench depth-table obstacle-table arm-table quad-table test test-full clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -55,6 +55,9 @@ obstacle-table: $(STAMP)  ## closed-loop pipelines on the same test episodes (ma
 
 arm-table: $(STAMP)  ## every arm agent (random ... expert) on the test episodes of seed 002's A, B, C (markdown, JSON, curves)
 	$(PY) -m uwrl.cli.arm_table $(ARGS)
+
+quad-table: $(STAMP)  ## seed 003's closed-loop pipelines (straight ... PPO) on the same forest test scenes (markdown, JSON, plot)
+	$(PY) -m uwrl.cli.quad_table $(ARGS)
 
 test: $(STAMP)  ## fast test suite (CI), one worker per core
 	$(PY) -m pytest -n auto $(ARGS)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from uwrl.reports.runs import latest_run
 from uwrl.train.evaluate import eval_dir_name
 
 # (experiment, evaluation dirs inside its run (the first present), row label, pipeline)
@@ -61,23 +62,6 @@ COLUMNS = (("distance_made_good", "made good (m)", "{:.2f}"), ("collision_rate",
 # task settings that must agree between rows (the same test episodes)
 SAME_TASK = ("control_hz", "physics_hz", "max_steps", "scene", "camera", "water", "success_distance_m")
 APPEARANCE = ("texture", "texture_tile", "texture_margin")   # scene keys that change no geometry
-
-
-def latest_run(outputs: Path, exp: str, subs: str | tuple[str, ...] = "") -> Path | None:
-    """The newest run of ``exp`` that holds one of the evaluations ``subs`` ("": its own final one),
-    finished and not marked failed, among those scored on the most test episodes (a quick run on
-    the first few test scenes must not displace the full test as the row)."""
-    from uwrl.train.status import is_failed, is_finished
-
-    subs = (subs,) if isinstance(subs, str) else subs
-    done = [p for p in (outputs / exp).glob("*") if not is_failed(p) and any(is_finished(p / d) for d in subs)]
-    return max(done, key=lambda p: (_episodes(p, subs), p.name), default=None)
-
-
-def _episodes(run: Path, subs: tuple[str, ...]) -> int:
-    """Test episodes of the first of ``subs`` that ``run`` holds (0 when its metrics do not say)."""
-    path = next((run / d / "metrics.json" for d in subs if (run / d / "metrics.json").is_file()), None)
-    return int(json.loads(path.read_text()).get("eval/episodes") or 0) if path else 0
 
 
 def _pose_source(run: Path, sub: str, m: dict) -> str | None:
