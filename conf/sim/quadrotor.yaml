@@ -6,3 +6,8 @@ defaults:
 airframe: cf2x
 physics_hz: 240.0
 control_hz: 48.0
+# Camera renderer: pybullet (TinyRenderer: RGB, depth, segmentation; the reference) or raycast
+# (uwrl/sim/raycast.py: depth, range and ids in closed form from the forest/corridor shapes, no RGB).
+renderer: pybullet
+# raycast's backend: numba (compiled kernel, the same images bit for bit), numpy, or auto (numba if installed)
+raycast_backend: auto

@@ -36,7 +36,7 @@ from .frames import euler_to_quat, ned_to_pybullet, quat_ned_to_pybullet
 from .mapping import dataclass_from_mapping
 
 __all__ = ["QuadSceneConfig", "QuadObstacle", "QuadScene", "generate_quad_scene", "build_quad_scene",
-           "occupancy_grid", "SCENE_KINDS"]
+           "occupancy_grid", "visual_pieces", "quad_body_ids", "SCENE_KINDS"]
 
 SCENE_KINDS = ("forest", "indoor")
 _DEFAULT_SIZE = {"forest": (40.0, 16.0), "indoor": (24.0, 4.0)}      # m (length north, width east), issue 16 §1
@@ -331,6 +331,38 @@ def generate_quad_scene(cfg: QuadSceneConfig | Mapping | None, seed: int) -> Qua
                      f"(fix: lower n_boxes/n_pillars or min_gap)")
 
 
+def visual_pieces(o: QuadObstacle, cfg: QuadSceneConfig) -> list[tuple[np.ndarray, tuple[float, float, float]]]:
+    """The boxes (NED centre, full size along the obstacle's axes) that :func:`build_quad_scene` makes one
+    body each of, in creation order: the obstacle itself, or with ``texture`` a wall or ceiling longer than
+    1.5 tiles cut into equal ``texture_tile``-long pieces along its long side (one texture stretched over a
+    27 m wall is streaks)."""
+    if not (cfg.texture and o.kind in ("wall", "ceiling") and max(o.size[:2]) > 1.5 * cfg.texture_tile):
+        return [(np.array(o.position, np.float64), tuple(o.size))]
+    axis = 0 if o.size[0] >= o.size[1] else 1
+    k = int(math.ceil(o.size[axis] / cfg.texture_tile))
+    piece = list(o.size)
+    piece[axis] = o.size[axis] / k
+    c, s_ = math.cos(o.yaw), math.sin(o.yaw)
+    out = []
+    for j in range(k):
+        off = (j + 0.5) * piece[axis] - 0.5 * o.size[axis]
+        dn, de = (c * off, s_ * off) if axis == 0 else (-s_ * off, c * off)
+        out.append((np.array([o.position[0] + dn, o.position[1] + de, o.position[2]]), tuple(piece)))
+    return out
+
+
+def quad_body_ids(scene: QuadScene) -> dict[int, list[int]]:
+    """Obstacle index -> its PyBullet body ids as :func:`build_quad_scene` creates them in a fresh client:
+    one per :func:`visual_pieces` box, then (textured ground or floor) its tiled mesh."""
+    out: dict[int, list[int]] = {}
+    nxt = 0
+    for i, o in enumerate(scene.obstacles):
+        n = len(visual_pieces(o, scene.config)) + (1 if scene.config.texture and o.kind in ("ground", "floor") else 0)
+        out[i] = list(range(nxt, nxt + n))
+        nxt += n
+    return out
+
+
 def build_quad_scene(scene: QuadScene, client: int) -> dict[int, int]:
     """Static PyBullet bodies for the scene in ``client``; returns {body_id: obstacle index}. With
     ``config.texture`` each surface carries its kind's noise texture and the ground a tiled visual mesh."""
@@ -349,18 +381,10 @@ def build_quad_scene(scene: QuadScene, client: int) -> dict[int, int]:
         return [min(1.0, v / MEAN) for v in c[:3]] + [float(c[3])] if cfg.texture else list(c)
 
     for idx, o in enumerate(scene.obstacles):
-        if cfg.texture and o.kind in ("wall", "ceiling") and max(o.size[:2]) > 1.5 * cfg.texture_tile:
-            # one texture stretched over a 27 m wall is streaks: texture_tile-long pieces, one texture each
-            axis = 0 if o.size[0] >= o.size[1] else 1
-            k = int(math.ceil(o.size[axis] / cfg.texture_tile))
-            piece = list(o.size)
-            piece[axis] = o.size[axis] / k
-            c, s_ = math.cos(o.yaw), math.sin(o.yaw)
-            for j in range(k):
-                off = (j + 0.5) * piece[axis] - 0.5 * o.size[axis]
-                dn, de = (c * off, s_ * off) if axis == 0 else (-s_ * off, c * off)
-                centre = np.array([o.position[0] + dn, o.position[1] + de, o.position[2]])
-                half = [0.5 * v for v in piece]
+        pieces = visual_pieces(o, cfg)
+        if len(pieces) > 1:
+            for centre, size in pieces:
+                half = [0.5 * v for v in size]
                 col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=client)
                 vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=tint(o.color), physicsClientId=client)
                 quat = quat_ned_to_pybullet(euler_to_quat(np.array([0.0, 0.0, o.yaw]))).tolist()

@@ -42,7 +42,7 @@ import yaml
 
 from uwrl.registry import SIMS
 
-from .frames import GRAVITY, euler_to_quat, flu_to_frd, quat_multiply, quat_normalize, quat_to_rotmat
+from .frames import GRAVITY, euler_to_quat, flu_to_frd, quat_multiply, quat_normalize, quat_to_rotmat, rotmat_to_quat
 from .hydrodynamics import check_rates
 from .vehicles import dotted_get
 
@@ -545,11 +545,21 @@ class QuadrotorConfig:
     camera: dict = field(default_factory=dict)           # CameraConfig keys over the airframe's mount and fov
     contact_tolerance: float = 0.005                     # m, a contact closer than this is a collision
     seed: int = 0                                        # scene seed of the first reset
+    renderer: str = "pybullet"                           # pybullet (TinyRenderer) | raycast (depth, range, ids only)
+    raycast_backend: str = "auto"                        # raycast's: numba (compiled) | numpy | auto (numba if present)
 
     def __post_init__(self) -> None:
+        from .raycast import BACKENDS, RENDERERS
+
         check_rates(self.physics_hz, self.control_hz)
         if self.contact_tolerance < 0:
             raise ValueError("quadrotor: contact_tolerance must be >= 0 m (fix: e.g. 0.005)")
+        if self.renderer not in RENDERERS:
+            raise ValueError(f"quadrotor: renderer must be one of {', '.join(RENDERERS)} (got {self.renderer!r}) "
+                             f"(fix: sim.renderer=pybullet)")
+        if self.raycast_backend not in BACKENDS:
+            raise ValueError(f"quadrotor: raycast_backend must be one of {', '.join(BACKENDS)} "
+                             f"(got {self.raycast_backend!r}) (fix: sim.raycast_backend=auto)")
 
     @classmethod
     def from_mapping(cls, m: Any) -> "QuadrotorConfig":
@@ -592,6 +602,9 @@ class QuadrotorSim:
     ``reset(seed)`` builds scene ``seed`` and places the drone at its start; ``step(cmd)`` holds rotor
     speeds (4,) rad/s for one control period; ``collisions()`` lists the obstacle indices in contact;
     ``render()`` returns the camera outputs. ``state()`` is a :class:`QuadState` with B = 1.
+    ``cfg.renderer=raycast``: depth, range, hit and body ids from :mod:`uwrl.sim.raycast` (the scene's
+    shapes in closed form, PyBullet's numbers to < 1 mm median, tested), no RGB; PyBullet keeps the bodies
+    and contacts either way.
     """
 
     def __init__(self, cfg: QuadrotorConfig | Mapping | None = None):
@@ -608,6 +621,12 @@ class QuadrotorSim:
         self.dt = 1.0 / cfg.physics_hz
         self.control_dt = self.substeps * self.dt
         self.camera = Camera(camera_config(cfg, self.airframe))
+        self.raycaster = None
+        if cfg.renderer == "raycast":
+            from .raycast import RaycastRenderer
+
+            self.raycaster = RaycastRenderer(self.camera, backend=cfg.raycast_backend)
+        self.raycast_geometry = None
         self.client = p.connect(p.DIRECT)
         self.body: QuadrotorBody | None = None
         self.scene = None
@@ -628,6 +647,10 @@ class QuadrotorSim:
             p.setTimeStep(self.dt, physicsClientId=c)
             p.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=c)
             self.body_to_obstacle = build_quad_scene(scene, c)
+            if self.raycaster is not None:
+                from .raycast import RaycastGeometry
+
+                self.raycast_geometry = RaycastGeometry.from_quad_scene(scene, self.body_to_obstacle)
             self.body = QuadrotorBody(self.airframe, c, self.cfg.physics_hz, self.cfg.ground_effect)
             self.scene = scene
         if position is None:
@@ -657,9 +680,19 @@ class QuadrotorSim:
         return sorted(hits)
 
     def render(self) -> dict[str, np.ndarray]:
-        """The camera's outputs (``Camera.render``: rgb, depth, range, hit, segmentation, ...)."""
+        """The camera's outputs (``Camera.render``: rgb, depth, range, hit, segmentation, ...); with
+        ``renderer=raycast`` the same less rgb."""
         s = self.state()
-        return self.camera.render(self.client, s.position[0], s.quat[0])
+        if self.raycaster is None:
+            return self.camera.render(self.client, s.position[0], s.quat[0])
+        out = self.raycaster.render_one(self.raycast_geometry, s.position[0], s.quat[0])
+        if not self.camera.cfg.segmentation:
+            del out["segmentation"]
+        out["K"] = self.camera.K.copy()
+        p_ned, R_ned = self.camera.pose(s.position[0], s.quat[0])
+        out["camera_position_ned"] = p_ned
+        out["camera_quat_ned"] = rotmat_to_quat(R_ned)
+        return out
 
     def observe(self, rgb_out: np.ndarray | None = None, depth_out: np.ndarray | None = None) -> None:
         """One camera frame for a camera env into the given arrays (either may be None): ``rgb_out``
@@ -667,6 +700,13 @@ class QuadrotorSim:
         ``render()``'s numbers without the outputs an observation does not use."""
         s = self.state()
         cam = self.camera
+        if self.raycaster is not None:
+            if rgb_out is not None:
+                raise ValueError("quadrotor: sim.renderer=raycast renders depth, range and ids, not the RGB image this "
+                                 "observation needs (fix: task=quad_obstacle (depth), or sim.renderer=pybullet)")
+            if depth_out is not None:
+                np.copyto(depth_out, self.raycaster.render_one(self.raycast_geometry, s.position[0], s.quat[0])["depth"])
+            return
         _, _, rgba, dbuf, seg = cam.raw_image(self.client, s.position[0], s.quat[0])
         if depth_out is not None:
             cam.depth_and_hit(dbuf, seg, out=depth_out)

@@ -164,20 +164,12 @@ class RaycastGeometry:
     def from_scene(cls, scene: Scene, body_to_obstacle: Mapping[int, int] | None = None) -> "RaycastGeometry":
         """``body_to_obstacle``: the sim's {body id: obstacle index} (default: the ids a fresh client gives)."""
         ids = pybullet_body_ids(scene) if body_to_obstacle is None else _invert(body_to_obstacle)
-        P = {k: [] for k in ("q", "kind", "half", "axis", "zt", "zb", "bound", "body", "floor_like")}
+        P = _prism_lists()
         R = {k: [] for k in ("q", "bound", "zt", "zb", "s")}
         spheres, sphere_body, plane, floor_box = [], [], [], -1
 
         def prism(q, kind, half, yaw, zt, zb, body, floor_like=False):
-            P["q"].append(q)
-            P["kind"].append(kind)
-            P["half"].append(half)
-            P["axis"].append((math.cos(yaw), math.sin(yaw)))
-            P["zt"].append(zt)
-            P["zb"].append(zb)
-            P["bound"].append(half[0] if kind == _CIRCLE else math.hypot(*half))
-            P["body"].append(body)
-            P["floor_like"].append(floor_like)
+            _add_prism(P, q, kind, half, yaw, zt, zb, body, floor_like)
 
         for i, o in enumerate(scene.obstacles):
             bodies = ids.get(i, [])
@@ -212,12 +204,80 @@ class RaycastGeometry:
                         plane.append((z, hn, he, bodies[1], (floor_box, floor_box + 1)))
                     if abs(math.sin(o.yaw)) < 1e-12 and abs(n) < 1e-12 and abs(e) < 1e-12:
                         plane.append((o.top, 0.5 * o.size[0], 0.5 * o.size[1], bodies[0], (floor_box,)))
+        return cls._assemble(P, R, spheres, sphere_body, plane, floor_box)
+
+    @classmethod
+    def from_quad_scene(cls, scene, body_to_obstacle: Mapping[int, int] | None = None) -> "RaycastGeometry":
+        """A :class:`~uwrl.sim.quad_scenes.QuadScene` (forest, indoor corridor) as prisms, one per PyBullet body
+        that :func:`~uwrl.sim.quad_scenes.build_quad_scene` makes; ``body_to_obstacle`` its {body id: obstacle
+        index} (default: the ids a fresh client gives).
+
+        Trunks and pillars: circles of ``CYLINDER_RADIUS_SCALE`` r (drawn as PyBullet's cylinder, as the
+        pillars here). Walls and boxes: rectangles over their depth slab, one per texture piece. Ground and
+        floor: their box and tiled mesh (1 mm above), floor-like (never hidden, below the top counts as
+        inside). The ceiling: its pieces' bottom faces (zero-thickness rectangles at the corridor's top):
+        from inside the corridor nothing else of it shows (its sides lie outside the walls), and a box
+        reaching above the walls' top would keep every wall from being an occluder (``_trace``: an occluder
+        spans every other obstacle's height). No plane: the ground is not centred on the origin and the
+        corridor's floor is narrower than the camera's reach."""
+        from .quad_scenes import quad_body_ids, visual_pieces
+        from .textures import tiled_floor_mesh
+
+        ids = quad_body_ids(scene) if body_to_obstacle is None else _invert(body_to_obstacle)
+        cfg = scene.config
+        P = _prism_lists()
+        for i, o in enumerate(scene.obstacles):
+            bodies = ids.get(i, [])
+            if not bodies:
+                continue
+            if o.kind in ("trunk", "pillar"):
+                r = 0.5 * o.size[0] * CYLINDER_RADIUS_SCALE
+                n, e, z = o.position
+                _add_prism(P, (n, e), _CIRCLE, (r, r), 0.0, z - 0.5 * o.size[2], z + 0.5 * o.size[2], bodies[0])
+                continue
+            floor = o.kind in ("ground", "floor")
+            pieces = visual_pieces(o, cfg)
+            for (c, size), body in zip(pieces, bodies):
+                zt, zb = c[2] - 0.5 * size[2], c[2] + 0.5 * size[2]
+                if o.kind == "ceiling":
+                    zt = zb
+                _add_prism(P, (c[0], c[1]), _RECT, (0.5 * size[0], 0.5 * size[1]), o.yaw, zt, zb, body, floor)
+            if floor and len(bodies) > len(pieces):     # the tiled mesh 1 mm above the box (build_quad_scene)
+                v = np.asarray(tiled_floor_mesh((0.5 * o.size[0], 0.5 * o.size[1]), cfg.texture_tile)[0])
+                lo, hi = v[:, :2].min(0), v[:, :2].max(0)         # body frame = NED axes (yaw 0), x north, y east
+                mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+                cy, sy = math.cos(o.yaw), math.sin(o.yaw)
+                q = (o.position[0] + cy * mid[0] - sy * mid[1], o.position[1] + sy * mid[0] + cy * mid[1])
+                z = o.position[2] - 0.5 * o.size[2] - 1e-3
+                _add_prism(P, q, _RECT, tuple(half), o.yaw, z, z, bodies[len(pieces)], True)
+        return cls._assemble(P, {k: [] for k in ("q", "bound", "zt", "zb", "s")}, [], [], [], -1)
+
+    @classmethod
+    def _assemble(cls, P: dict, R: dict, spheres, sphere_body, plane, floor_box) -> "RaycastGeometry":
         f = lambda v, dt=np.float64: np.asarray(v, dt)  # noqa: E731
         return cls(f(P["q"]).reshape(-1, 2), f(P["kind"], np.int8), f(P["half"]).reshape(-1, 2),
                    f(P["axis"]).reshape(-1, 2), f(P["zt"]), f(P["zb"]), f(P["bound"]), f(P["body"], np.int32),
                    f(P["floor_like"], bool), f(R["q"]).reshape(-1, 2), f(R["bound"]), f(R["zt"]), f(R["zb"]),
                    f(R["s"], np.int64).reshape(-1, 2), f(spheres).reshape(-1, 4), f(sphere_body, np.int32),
                    plane, floor_box)
+
+
+def _prism_lists() -> dict[str, list]:
+    return {k: [] for k in ("q", "kind", "half", "axis", "zt", "zb", "bound", "body", "floor_like")}
+
+
+def _add_prism(P: dict, q, kind, half, yaw, zt, zb, body, floor_like=False) -> None:
+    """One prism row: footprint centre q (north, east), circle/rect, half extents, own x axis at ``yaw``,
+    depth slab zt <= zb (NED), body id; ``floor_like``: never hidden, below its top counts as inside."""
+    P["q"].append(q)
+    P["kind"].append(kind)
+    P["half"].append(half)
+    P["axis"].append((math.cos(yaw), math.sin(yaw)))
+    P["zt"].append(zt)
+    P["zb"].append(zb)
+    P["bound"].append(half[0] if kind == _CIRCLE else math.hypot(*half))
+    P["body"].append(body)
+    P["floor_like"].append(floor_like)
 
 
 def _scatter_min(best, j, vals):
