@@ -88,9 +88,43 @@ def test_a_dqn_run_initialises_dqn_exactly(tmp_path):
         assert torch.equal(algo.qnet.state_dict()[k], v), k
 
 
+def test_an_arm_student_initialises_a_dqn_of_its_head_width_with_its_greedy_actions(tmp_path):
+    """arm_distill_a's student as the experiment builds it (arm_cnn_s4, a 256-wide head, the newest
+    frame only) into arm_dqn_a's dueling DQN with algo.hidden=256: the same greedy action on frames
+    of the task."""
+    from uwrl.build import make_algo, make_env
+
+    scfg = compose_cfg(["exp=arm_distill_a", "algo.buffer_size=100", "threads=1"])
+    torch.manual_seed(3)
+    senv = make_env(scfg, 4, seed=0)
+    student = make_algo(scfg, senv)
+    rng = torch.Generator().manual_seed(0)
+    frames = []
+    for _ in range(3):                   # frames of the task along random moves
+        obs, *_ = senv.core.step(torch.randint(0, 9, (4,), generator=rng).numpy())
+        frames.append(torch.as_tensor(obs).clone())
+    obs = torch.cat(frames)
+    labels = torch.arange(12) % 9        # fitted to other actions on other frames, as a trained student is
+    opt = torch.optim.Adam(student.net.parameters(), lr=1e-3)
+    for _ in range(100):
+        opt.zero_grad()
+        torch.nn.functional.cross_entropy(student.net(student.student_input(obs)), labels).backward()
+        opt.step()
+    algo_cfg = OmegaConf.to_container(scfg.algo, resolve=True)
+    assert algo_cfg["hidden"] == 256 and algo_cfg["frames"] == 1
+    run = _fake_run(tmp_path, "arm_distill_a", student.state_dict(), algo_cfg)
+    cfg, algo, _ = _dqn(["algo.network=arm_cnn_s4", "algo.hidden=256", "algo.dueling=true",
+                         f"algo.init_from={run}"])
+    init_from(cfg, algo)
+    want, _ = student.act_greedy(obs)
+    got, q = algo.act_greedy(obs)
+    assert torch.equal(got, want) and len(set(want.tolist())) >= 5
+    assert q.shape == (12, 9)
+
+
 @pytest.mark.parametrize("student, algo_cfg, overrides, words", [
     (dict(n_actions=5), {"name": "dagger", "network": "arm_cnn"}, ["algo.dueling=false"], "action count differs"),
-    (dict(hidden=256), {"name": "dagger", "network": "arm_cnn"}, ["algo.dueling=false"], "algo.hidden=512"),
+    (dict(hidden=256), {"name": "dagger", "network": "arm_cnn"}, ["algo.dueling=false"], "fix: algo.hidden=256"),
     (dict(), {"name": "dagger", "network": "arm_cnn"}, ["algo.dueling=false", "task.image_size=64"], "observation differs"),
     (dict(), {"name": "dagger", "network": "arm_cnn_s4"}, ["algo.dueling=false"], "fix: algo.network=arm_cnn_s4"),
 ])

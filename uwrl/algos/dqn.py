@@ -30,6 +30,7 @@ class DQNConfig:
     obs_key: Optional[str] = None         # the observation the network reads; null = the env's (e.g. depth)
     double: bool = True
     dueling: bool = False
+    hidden: int = 512                     # width of the Q-head's hidden layer (each dueling stream's); Nature DQN: 512
     gamma: float = 0.99
     lr: float = 1e-4
     adam_eps: float = 1.5e-4
@@ -57,6 +58,7 @@ class DQNConfig:
         require(self.target_update in ("hard", "soft"), f"algo.target_update must be hard or soft (got {self.target_update})")
         require(self.loss in ("l2", "smooth_l1"), f"algo.loss must be l2 or smooth_l1 (got {self.loss})")
         require(0 < self.gamma <= 1, f"algo.gamma must be in (0, 1] (got {self.gamma})")
+        require(isinstance(self.hidden, int) and self.hidden >= 1, f"algo.hidden must be an integer >= 1 (got {self.hidden})")
         require(self.lr > 0 and self.batch_size > 0 and self.buffer_size > 0, "algo.lr, batch_size and buffer_size must be > 0")
         require(0 <= self.eps_end <= self.eps_start <= 1, "algo: need 0 <= eps_end <= eps_start <= 1")
         require(self.updates_per_frame > 0, "algo.updates_per_frame must be > 0")
@@ -88,7 +90,8 @@ class DQN:
         high = float(ospec.space.high.max()) if ospec.dtype.is_floating_point and hasattr(ospec.space, "high") else 1.0
         # float images (a depth map in m) enter the network in [0, 1]: divided by the spec's bound (the far plane)
         scale = 1.0 / high if ospec.dtype.is_floating_point and len(obs_shape) == 3 and 0 < high < float("inf") else 1.0
-        self.qnet = build_q_network(cfg.network, obs_shape, n_actions, cfg.dueling, cfg.bf16, cfg.channels_last, scale)
+        self.qnet = build_q_network(cfg.network, obs_shape, n_actions, cfg.dueling, cfg.bf16, cfg.channels_last, scale,
+                                    hidden=cfg.hidden)
         spec = env.action_spec[0] if env.batch_size else env.action_spec
         if not on_cpu:                    # before the loss copies the target parameters
             self.qnet.to(self.device)

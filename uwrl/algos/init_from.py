@@ -90,7 +90,7 @@ def _role(key: str, s: tuple, d: tuple, first: str) -> tuple[str, str]:
     if key.split(".")[0] in ("head", "adv") and key.split(".")[1] == "2" and s[0] != d[0]:
         return "action count", "the source's task (the same discrete actions)"
     if key.split(".")[0] in ("head", "adv", "value") and key.split(".")[1] == "0" and s[0] != d[0]:
-        return "head width", f"a source trained with algo.hidden={d[0]}"
+        return "head width", f"algo.hidden={s[0]}, the source's"
     return "network size", "the same algo.network and task as the source's"
 
 
