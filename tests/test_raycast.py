@@ -65,11 +65,11 @@ def _edges(seg: np.ndarray) -> np.ndarray:
     return e
 
 
-def _compare(client, kind: str, seeds, poses_per_scene: int, W: int, H: int, rng):
+def _compare(client, kind: str, seeds, poses_per_scene: int, W: int, H: int, rng, backend: str = "auto"):
     """Per frame: (median |d depth| off edges, share within 5 cm off edges, share of equal ids); and over all
     frames: the off-edge |d depth| and the id agreement of every pixel."""
     cam = Camera(CameraConfig(width=W, height=H))
-    rr = RaycastRenderer(cam)
+    rr = RaycastRenderer(cam, backend=backend)
     cfg = SceneConfig(**SCENE_TYPES[kind])
     rows, diffs, same = [], [], []
     for seed in seeds:
@@ -103,12 +103,13 @@ def test_depth_and_ids_match_pybullet(client, kind):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("backend", ["auto", "torch"])
 @pytest.mark.parametrize("kind", sorted(SCENE_TYPES))
-def test_depth_and_ids_match_pybullet_50_scenes(client, kind):
+def test_depth_and_ids_match_pybullet_50_scenes(client, kind, backend):
     """Over the pixels of 50 frames at 416x128 (single frames dip to ~99.1 % within 5 cm: TinyRenderer's
     large triangles near the camera, e.g. a pillar 1.5 m away, come out a few cm off its own geometry)."""
     r, d, same = _compare(client, kind, seeds=range(100, 150), poses_per_scene=1, W=416, H=128,
-                          rng=np.random.default_rng(11))
+                          rng=np.random.default_rng(11), backend=backend)
     assert len(r) == 50
     assert np.median(d) <= EDGE_FREE_MEDIAN_M, np.median(d)
     assert np.mean(d <= EDGE_FREE_WITHIN_M) >= EDGE_FREE_SHARE, (np.mean(d <= EDGE_FREE_WITHIN_M), r[:, 1].min())
@@ -116,7 +117,7 @@ def test_depth_and_ids_match_pybullet_50_scenes(client, kind):
     assert r[:, 1].min() >= 0.98 and r[:, 2].min() >= 0.97, r.min(0)
 
 
-@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("backend", ["numpy", "numba", "torch"])
 def test_batched_equals_one_by_one(backend):
     cam = Camera(CameraConfig(width=80, height=40))
     rng = np.random.default_rng(3)
@@ -127,7 +128,7 @@ def test_batched_equals_one_by_one(backend):
         geoms.append(g)
         poses.append(_free_poses(g, cfg, rng, 1, cam)[0])
     pos, q = np.stack([a for a, _ in poses]), np.stack([b for _, b in poses])
-    for chunk in (1, 3, 8):
+    for chunk in (1,) if backend == "torch" else (1, 3, 8):           # torch: no camera chunks
         batch = RaycastRenderer(cam, chunk=chunk, backend=backend).render(geoms, pos, q)
         for b in range(len(geoms)):
             one = RaycastRenderer(cam, backend=backend).render_one(geoms[b], pos[b], q[b])
@@ -135,7 +136,7 @@ def test_batched_equals_one_by_one(backend):
                 assert np.array_equal(batch[k][b], one[k]), (chunk, b, k)
 
 
-@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("backend", ["numpy", "numba", "torch"])
 def test_camera_inside_an_obstacle_or_below_the_floor_sees_that_solid_at_near(backend):
     cfg = SceneConfig(**SCENE_TYPES["field"])
     scene = generate_scene(cfg, 0)

@@ -114,7 +114,8 @@ class UnderwaterConfig:
     contact_tolerance: float = 0.005                     # m, a contact closer than this is a collision
     seed: int = 0                                        # scene seed of the first reset (use uwrl.splits)
     renderer: str = "pybullet"                           # pybullet (TinyRenderer) | raycast (depth, range, ids only)
-    raycast_backend: str = "auto"                        # raycast's: numba (compiled) | numpy | auto (numba if present)
+    raycast_backend: str = "auto"                        # raycast's: numba (compiled) | numpy | torch | auto (torch on cuda, else numba)
+    raycast_device: str = "cpu"                          # where raycast's torch backend renders (conf: the run's device)
 
     def __post_init__(self) -> None:
         check_rates(self.physics_hz, self.control_hz)
@@ -124,6 +125,12 @@ class UnderwaterConfig:
         if self.raycast_backend not in BACKENDS:
             raise ValueError(f"underwater: raycast_backend must be one of {', '.join(BACKENDS)} "
                              f"(got {self.raycast_backend!r}) (fix: sim.raycast_backend=auto)")
+        if self.renderer == "raycast" and self.raycast_device != "cpu":
+            from uwrl.device import is_device_name
+
+            if not is_device_name(self.raycast_device):
+                raise ValueError(f"underwater: raycast_device must be auto, cpu, cuda or cuda:N (got {self.raycast_device!r}) "
+                                 f"(fix: sim.raycast_device=cpu)")
         self.scene = SceneConfig.from_mapping(self.scene)
         self.camera = CameraConfig.from_mapping(self.camera)
         self.optics = OpticsConfig.from_mapping(self.optics)
@@ -188,8 +195,8 @@ class UnderwaterSim:
         self.thrusters = self.model.thrusters
         self.current = CurrentModel(1, cfg.current_mean, cfg.current_std, cfg.current_tau, rng=cfg.seed)
         self.camera = Camera(cfg.camera)
-        self.raycaster = (RaycastRenderer(self.camera, backend=cfg.raycast_backend) if cfg.renderer == "raycast"
-                          else None)
+        self.raycaster = (RaycastRenderer(self.camera, backend=cfg.raycast_backend, device=cfg.raycast_device)
+                          if cfg.renderer == "raycast" else None)
         self.raycast_geometry: RaycastGeometry | None = None
         self.water = load_water(cfg.water)
         self.optics = cfg.optics          # this sim's (set_conditions changes it; cfg is shared by all envs)
