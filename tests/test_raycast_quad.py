@@ -10,7 +10,7 @@ from test_raycast import EDGE_FREE_MEDIAN_M, EDGE_FREE_SHARE, EDGE_FREE_WITHIN_M
 from uwrl.envs.quad_flight import QuadFlightBatch, QuadObstacleSettings, QuadWaypointSettings
 from uwrl.sim.camera import Camera
 from uwrl.sim.frames import euler_to_quat
-from uwrl.sim.quad_scenes import QuadSceneConfig, build_quad_scene, generate_quad_scene, quad_body_ids
+from uwrl.sim.quad_scenes import QuadScene, QuadSceneConfig, build_quad_scene, generate_quad_scene, quad_body_ids
 from uwrl.sim.quadrotor import QuadrotorConfig, QuadrotorSim, camera_config
 from uwrl.sim.raycast import RaycastGeometry, RaycastRenderer, _invert
 from uwrl.splits import split_seed
@@ -104,6 +104,23 @@ def test_quad_body_ids_are_the_ones_build_quad_scene_gives(client, texture):
         scene = generate_quad_scene(QuadSceneConfig(kind=kind, texture=texture), 0)
         p.resetSimulation(physicsClientId=client)
         assert _invert(build_quad_scene(scene, client)) == quad_body_ids(scene)
+
+
+def test_the_floor_mesh_reaches_past_its_box_where_pybullet_draws_it(client):
+    """The corridor floor's tiled mesh (whole 2 m tiles from its south-west corner, PyBullet's y = west) ends
+    1.6 m west of its 4.4 m box: seen from above, both renderers show its id over the same pixels."""
+    scene = generate_quad_scene(QuadSceneConfig(kind="indoor"), 0)
+    floor = QuadScene([o for o in scene.obstacles if o.kind == "floor"], scene.config, 0)
+    p.resetSimulation(physicsClientId=client)
+    g = RaycastGeometry.from_quad_scene(floor, build_quad_scene(floor, client))
+    cam = _camera(64, 48)
+    pos, q = np.array([5.0, -3.0, -3.0]), euler_to_quat([0.0, -0.5 * math.pi, 0.0])     # above the west edge
+    ref, out = cam.render(client, pos, q), RaycastRenderer(cam).render_one(g, pos, q)
+    mesh = quad_body_ids(floor)[0][1]
+    assert np.mean(ref["segmentation"] == mesh) > 0.3 and np.mean(ref["segmentation"] == -1) > 0.05
+    assert np.mean(out["segmentation"] == ref["segmentation"]) >= ID_SHARE
+    h = ref["hit"]
+    assert np.abs(out["depth"] - ref["depth"])[h].max() < 1e-3
 
 
 def test_quad_numba_equals_numpy_and_inside_a_solid_is_defined():

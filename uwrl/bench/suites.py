@@ -263,7 +263,7 @@ def bench_obstacle(min_s: float = 3.0) -> list[dict]:
 def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
     """``sim.renderer=raycast`` against PyBullet's getCameraImage in the same process: 416x128 depth
     frames/s at batch 1 and ``batch`` (one call, ``batch`` scenes and poses), and the obstacle env's
-    steps/s with a depth observation under either renderer. Scenes: the closed-loop task's (density 10);
+    and the quadrotor's quad_obstacle env's steps/s with a depth observation under either renderer. Scenes: the closed-loop task's (density 10);
     poses near the start, heading +-0.5 rad, roll and pitch ~0.02 rad (what the task's vehicle shows)."""
     import pybullet as p
 
@@ -315,7 +315,47 @@ def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
                      **({"ratio_to_bare_render": env_rates[renderer] / env_rates["pybullet"]} if renderer == "raycast" else {}),
                      "settings": "BlueROV2 Heavy, physics 240 Hz / control 20 Hz, random discrete actions, density 10, "
                                  "resets included; the raycast ratio is to the env with renderer=pybullet"})
+    quad = {}
+    for renderer in ("pybullet", "raycast"):
+        core = bench_core(["sim=quadrotor", "task=quad_obstacle", f"sim.renderer={renderer}"])
+        core.reset()
+        quad[renderer] = _quad_obstacle_rates(core, rng, min_s)
+        d = core.describe()
+        core.close()
+        rows.append({"bench": f"quad_obstacle env, depth 64x48, renderer={renderer}", **quad[renderer],
+                     **({"ratio_to_bare_render": quad[renderer]["steps_per_s"] / quad["pybullet"]["steps_per_s"]}
+                        if renderer == "raycast" else {}),
+                     "settings": f"{d['airframe']}, physics {d['physics_hz']:g} Hz / control {d['control_hz']:g} Hz, "
+                                 f"policy {1 / d['policy_period_s']:g} Hz, camera {d['camera']} min-pooled to 64x48, "
+                                 f"textured {d['scene']['kind']} {d['scene']['length']:g} x {d['scene']['width']:g} m, "
+                                 f"forward 1-1.5 m/s weaving +-0.3 rad/s, 1 drone; resets (a new forest each) timed "
+                                 f"apart; the raycast ratio is to the env with renderer=pybullet"})
     return rows
+
+
+def _quad_obstacle_rates(core, rng, min_s: float) -> dict:
+    """quad_obstacle steps/s of one drone flying north with some weave (a0 in [0, 0.5]: 1-1.5 m/s, yaw
+    rate +-0.3 rad/s), without and with the episode resets."""
+    def step() -> float:
+        a = np.column_stack([rng.uniform(0.0, 0.5, core.n), np.zeros(core.n), rng.uniform(-0.2, 0.2, core.n)])
+        _, _, term, trunc, _ = core.step(a)
+        done = term | trunc
+        if not done.any():
+            return 0.0
+        t0 = time.perf_counter()
+        core.reset(done)
+        return time.perf_counter() - t0
+
+    step()
+    n, resets, t_reset, t0 = 0, 0, 0.0, time.perf_counter()
+    while time.perf_counter() - t0 < min_s or n < 5:
+        dt = step()
+        t_reset += dt
+        resets += dt > 0
+        n += 1
+    elapsed = time.perf_counter() - t0
+    return {"steps_per_s": n / (elapsed - t_reset), "steps_per_s_with_resets": n / elapsed,
+            "episode_resets": int(resets), "steps": n}
 
 
 # The shared DQN settings of the training comparison (SB3 names in comments).

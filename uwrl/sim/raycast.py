@@ -221,7 +221,7 @@ class RaycastGeometry:
         spans every other obstacle's height). No plane: the ground is not centred on the origin and the
         corridor's floor is narrower than the camera's reach."""
         from .quad_scenes import quad_body_ids, visual_pieces
-        from .textures import tiled_floor_mesh
+        from .textures import tiled_floor_tiles
 
         ids = quad_body_ids(scene) if body_to_obstacle is None else _invert(body_to_obstacle)
         cfg = scene.config
@@ -243,13 +243,12 @@ class RaycastGeometry:
                     zt = zb
                 _add_prism(P, (c[0], c[1]), _RECT, (0.5 * size[0], 0.5 * size[1]), o.yaw, zt, zb, body, floor)
             if floor and len(bodies) > len(pieces):     # the tiled mesh 1 mm above the box (build_quad_scene)
-                v = np.asarray(tiled_floor_mesh((0.5 * o.size[0], 0.5 * o.size[1]), cfg.texture_tile)[0])
-                lo, hi = v[:, :2].min(0), v[:, :2].max(0)         # body frame = NED axes (yaw 0), x north, y east
-                mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-                cy, sy = math.cos(o.yaw), math.sin(o.yaw)
-                q = (o.position[0] + cy * mid[0] - sy * mid[1], o.position[1] + sy * mid[0] + cy * mid[1])
+                # its grid starts at (-hx, -hy) of an unrotated body: PyBullet's x north, y west
+                h = (0.5 * o.size[0], 0.5 * o.size[1])
+                half = tuple(0.5 * cfg.texture_tile * n for n in tiled_floor_tiles(h, cfg.texture_tile))
+                q = (o.position[0] + half[0] - h[0], o.position[1] - (half[1] - h[1]))
                 z = o.position[2] - 0.5 * o.size[2] - 1e-3
-                _add_prism(P, q, _RECT, tuple(half), o.yaw, z, z, bodies[len(pieces)], True)
+                _add_prism(P, q, _RECT, half, 0.0, z, z, bodies[len(pieces)], True)
         return cls._assemble(P, {k: [] for k in ("q", "bound", "zt", "zb", "s")}, [], [], [], -1)
 
     @classmethod

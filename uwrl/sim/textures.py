@@ -60,11 +60,17 @@ def texture_path(kind: str, size: int = 128, cache_dir: str | os.PathLike | None
     return path
 
 
+def tiled_floor_tiles(half_extent: tuple[float, float], tile: float) -> tuple[int, int]:
+    """Quads along x and y of :func:`tiled_floor_mesh`: its grid starts at (-hx, -hy) and ends up to one
+    tile past (hx, hy)."""
+    return max(1, int(np.ceil(2 * half_extent[0] / tile))), max(1, int(np.ceil(2 * half_extent[1] / tile)))
+
+
 def tiled_floor_mesh(half_extent: tuple[float, float], tile: float) -> tuple[list, list, list, list]:
     """A flat grid of ``tile``-metre quads covering ``[-hx, hx] × [-hy, hy]`` in the body's x-y plane,
     each quad with UVs 0..1 (the texture repeats per tile): (vertices, indices, uvs, normals) for
     ``createVisualShape(GEOM_MESH, ...)``, normals along +z."""
-    nx, ny = max(1, int(np.ceil(2 * half_extent[0] / tile))), max(1, int(np.ceil(2 * half_extent[1] / tile)))
+    nx, ny = tiled_floor_tiles(half_extent, tile)
     verts, idx, uvs = [], [], []
     for i in range(nx):
         for j in range(ny):
