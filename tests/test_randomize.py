@@ -9,7 +9,7 @@ from uwrl.config import validate
 from uwrl.registry import TASKS
 from uwrl.sim.hydrodynamics import FossenModel
 from uwrl.sim.optics import load_water
-from uwrl.sim.randomize import DomainRandomization, PlayedDraws, vary_params
+from uwrl.sim.randomize import DomainRandomization, vary_params
 from uwrl.sim.vehicles import load_vehicle
 
 SMALL = ["sim.camera.width=64", "sim.camera.height=32", "task.max_steps=20"]
@@ -191,15 +191,63 @@ def test_episode_records_carry_their_draw():
     out = run_episodes(cfg, lambda obs: (torch.zeros(2, dtype=torch.int64), None), 2, "test", keep=2)
     waters = [ep["domain"]["water"] for ep in out["episodes"]]
     assert all(w in ("jerlov_IB", "jerlov_II", "jerlov_III", "coastal_1C", "coastal_3C") for w in waters)
-    # training records: an episode's draw joins at its first step, and the records take them in order
-    played = PlayedDraws()
-    played.reset({"water": "a"})
-    played.reset({"water": "b"})      # a reset no step followed: never played
-    played.step()
-    played.step()
-    played.reset({"water": "c"})
-    played.step()
-    assert [played.pop(), played.pop(), played.pop()] == [{"water": "b"}, {"water": "c"}, None]
+
+
+def test_a_draw_travels_as_one_row_beside_the_observations_and_decodes_to_itself():
+    import torch
+
+    from uwrl.build import make_env
+
+    env = make_env(compose_cfg([*OBSTACLE, "randomize=underwater", "task.max_steps=2"]), 2, 0)
+    core, sampler = env.core, env.core.domain
+    td = env.reset()
+    assert td["domain"].dtype == torch.float64 and td["domain"].shape == (2, sampler.width)
+    assert [sampler.decode(r) for r in td["domain"].numpy()] == core.domain_draws      # every key, exact
+    assert {k: type(v) for k, v in core.domain_draws[0].items()}["marine_snow"] is int
+    first = list(core.domain_draws)
+    for _ in range(2):                       # the episode's last step still carries its own draw
+        td = env.rand_step(td)
+        assert [sampler.decode(r) for r in td["next", "domain"].numpy()] == first
+        td = env.step_mdp(td)
+    td = env.reset(td.set("_reset", torch.ones(2, 1, dtype=torch.bool)))
+    assert [sampler.decode(r) for r in td["domain"].numpy()] == core.domain_draws != first
+    assert sampler.decode(sampler.encode([None])[0]) is None
+    with pytest.raises(ValueError, match="domain row has 3 values.*fix: decode with the sampler"):
+        sampler.decode(np.zeros(3))
+
+
+def _draws_after_each_reset(core, episodes: int, draws: list) -> None:
+    """Step ``core`` (zero actions) through ``episodes`` episode ends, resetting the envs that end;
+    append each reset env's draw, env by env, to ``draws``."""
+    zero = np.zeros(core.action_space.shape, core.action_space.dtype) if core.action_space.shape else 0
+    for _ in range(episodes):
+        done = np.zeros(core.n, bool)
+        while not done.any():
+            _, _, term, trunc, _ = core.step(np.stack([zero] * core.n))
+            done = term | trunc
+        core.reset(done)
+        draws += [(int(i), core.domain_draws[i]) for i in np.flatnonzero(done)]
+
+
+@pytest.mark.parametrize("over", [[*OBSTACLE, "randomize=underwater", "task.max_steps=2"],
+                                  [*WAYPOINT, "randomize=dynamics", "task.max_steps=2"]], ids=["obstacle", "waypoint"])
+def test_a_resumed_core_goes_on_with_the_draws_an_uninterrupted_one_makes_next(over):
+    cfg = compose_cfg(over)
+    a = make_task_core(cfg, 2, 0)
+    a.reset()
+    _draws_after_each_reset(a, 2, [])
+    saved = (a.rng.bit_generator.state, a.stream_state())          # what a checkpoint keeps (env_rng, env_stream)
+    after = []
+    _draws_after_each_reset(a, 2, after)                           # the uninterrupted run goes on
+    b, fresh = make_task_core(cfg, 2, 0), make_task_core(cfg, 2, 0)
+    b.rng.bit_generator.state = saved[0]
+    b.load_stream_state(saved[1])
+    b.reset()                                                      # a resumed collector resets every env
+    resumed = [(i, d) for i, d in enumerate(b.domain_draws)]
+    _draws_after_each_reset(b, 1, resumed)
+    assert resumed == after                                        # env by env, the same draws in order
+    fresh.reset()
+    assert fresh.domain_draws != b.domain_draws                    # without the saved state: the first draws again
 
 
 @pytest.mark.slow
@@ -218,3 +266,42 @@ def test_a_training_run_records_every_episode_with_its_draw_and_the_ranges(train
         assert got and all(0.8 <= e["info"]["domain"]["thrust_scale"] <= 1.0 for e in got), kind
     train = [e["info"]["domain"] for e in eps if e["kind"] == "train"]
     assert len({d["mass_kg"] for d in train}) == len(train)               # a new draw each episode
+
+
+# lockstep episodes: 8 steps (one collector batch of 32 frames over 4 envs), no bound exit
+LOCKSTEP = ["randomize=dynamics", "logger.train_episode_fraction=1", "task.max_steps=8", "task.bound=50"]
+
+
+def train_draws(run_dir) -> list[dict]:
+    from uwrl.recording.reader import RunReader
+
+    return [e["info"]["domain"] for e in RunReader(run_dir / "run.mcap").episodes() if e["kind"] == "train"]
+
+
+@pytest.mark.slow
+def test_a_resumed_training_run_goes_on_with_the_draws_of_an_uninterrupted_one(train_tiny, tmp_path):
+    _, whole = train_tiny("auv_waypoint_ppo", [*LOCKSTEP, "trainer.total_frames=256"])
+    _, part = train_tiny("auv_waypoint_ppo", [*LOCKSTEP, "trainer.total_frames=128"])
+    k = len(train_draws(part))
+    train_tiny("auv_waypoint_ppo", [*LOCKSTEP, "trainer.total_frames=256", f"resume={part}"], run_dir=tmp_path / "hydra-new")
+    got, want = train_draws(part), train_draws(whole)
+    assert k >= 2 and len(want) >= k + 3 and got[:k] == want[:k]
+    # env 0's episode drawn at the checkpoint is not played; the resumed run takes the next draws
+    assert got[k:len(want) - 1] == want[k + 1:]
+
+
+@pytest.mark.slow
+def test_a_multiprocess_run_records_its_training_episodes_with_the_workers_draws(train_tiny):
+    from uwrl.sim.randomize import DOMAIN_STREAM
+
+    _, run_dir = train_tiny("auv_waypoint_ppo", [*LOCKSTEP, "trainer.curriculum.enabled=false",
+                                                  "trainer.collector=multiprocess", "trainer.collector_workers=2"])
+    got = train_draws(run_dir)
+    # env 0 is worker 0's first env; worker 0 steps 2 envs on the run's seed (0), so in lockstep its
+    # episodes take every second draw of that seed's stream
+    sampler = make_task_core(compose_cfg(["exp=auv_waypoint_ppo", *LOCKSTEP]), 2, 0).domain
+    rng = np.random.default_rng([0, DOMAIN_STREAM])
+    stream = [sampler.draw(rng) for _ in range(2 * (len(got) + 8))][0::2]
+    assert len(got) >= 3 and got[0] in stream[:4]
+    j = stream.index(got[0])            # after the collector's own resets at start-up
+    assert got == stream[j:j + len(got)]

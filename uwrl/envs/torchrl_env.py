@@ -31,7 +31,9 @@ def _spec_from_space(space: gym.Space, n: int):
 
 class BatchedTorchEnv(EnvBase):
     """``obs_key`` (default: the core's ``obs_key``, else ``pixels``) holds the observation;
-    boolean info entries named in ``info_keys`` travel beside it (e.g. ``success``) so collectors and evaluators can read them."""
+    boolean info entries named in ``info_keys`` travel beside it (e.g. ``success``) so collectors and evaluators can read them;
+    so do ``pose`` (world poses, for recording) and, with domain randomisation, ``domain`` (the
+    episode's draw as one row, uwrl.sim.randomize.DomainSampler.encode)."""
 
     def __init__(self, core, obs_key: str | None = None, info_keys: tuple[str, ...] = ("success",), device="cpu"):
         super().__init__(batch_size=torch.Size([core.n]), device=device)
@@ -41,6 +43,9 @@ class BatchedTorchEnv(EnvBase):
         extra = {k: Categorical(2, shape=(n, 1), dtype=torch.bool) for k in self.info_keys}
         if getattr(core, "pose_size", 0):   # world poses for recording travel with the data
             extra["pose"] = Unbounded(shape=(n, core.pose_size), dtype=torch.float32)
+        self.domain = getattr(core, "domain", None)
+        if self.domain is not None:         # each step's episode draw (randomize=), for the episode records
+            extra["domain"] = Unbounded(shape=(n, self.domain.width), dtype=torch.float64)
         obs_spec = _spec_from_space(core.observation_space, n)
         obs = dict(obs_spec.items()) if isinstance(core.observation_space, gym.spaces.Dict) else {obs_key: obs_spec}
         self.observation_spec = Composite({**obs, **extra}, shape=(n,))
@@ -60,6 +65,8 @@ class BatchedTorchEnv(EnvBase):
             out[k] = torch.as_tensor(np.asarray(info.get(k, np.zeros(n, bool))).reshape(n, 1))
         if getattr(self.core, "pose_size", 0):
             out["pose"] = torch.as_tensor(np.asarray(info["pose"] if "pose" in info else self.core.pose_vector(), np.float32))
+        if self.domain is not None:
+            out["domain"] = torch.from_numpy(self.domain.encode(self.core.domain_draws))
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:

@@ -76,7 +76,7 @@ from uwrl.envs.actions import discrete_action
 from uwrl.envs.sims import per_env_sims
 from uwrl.registry import TASKS
 from uwrl.sim.frames import quat_to_rotmat
-from uwrl.sim.randomize import DOMAIN_STREAM, DomainRandomization, DomainSampler, PlayedDraws
+from uwrl.sim.randomize import DOMAIN_STREAM, DomainRandomization, DomainSampler
 from uwrl.sim.scenes import Scene, _counts
 from uwrl.sim.underwater import UnderwaterConfig, UnderwaterSim, make_underwater
 from uwrl.splits import SPLITS
@@ -322,7 +322,6 @@ class ObstacleBatch:
         sim0 = self.sims[0]
         self.domain = DomainSampler(randomization, sim0.params, sim0.water, sim0.optics) if randomization.active else None
         self._domain_nominal = [np.array(sim.current.mean[0]) for sim in self.sims]
-        self.domain_played = PlayedDraws()      # env 0's, for the trainer's episode records
 
     def _draw_domain(self, i: int, scene_seed: int) -> None:
         d, sim = self.domain, self.sims[i]
@@ -330,8 +329,6 @@ class ObstacleBatch:
         sim.set_conditions(water=d.water_of(draw), optics=d.optics_of(draw), params=d.vehicle_of(draw),
                            current_mean=self._domain_nominal[i] + d.current_of(draw))
         self.domain_draws[i] = draw
-        if i == 0:
-            self.domain_played.reset(draw)
 
     # -- seeding --------------------------------------------------------------------------------
     def seed(self, seed: int) -> None:
@@ -341,6 +338,18 @@ class ObstacleBatch:
         self._seed = seed
         self.rng = np.random.default_rng(seed)
         self.episode[:] = 0
+
+    def stream_state(self) -> dict:
+        """What a checkpoint keeps so that a resumed run goes on with the next scene seeds (and so
+        the next domain draws) instead of replaying the first ones: the episode counters."""
+        return {"episode": self.episode.tolist()}
+
+    def load_stream_state(self, state: dict) -> None:
+        episode = np.asarray(state["episode"], np.int64)
+        if episode.shape != (self.n,):
+            raise _err(f"the checkpoint counts episodes of {episode.size} envs, this core has {self.n} "
+                       f"(fix: resume with the run's own trainer.num_envs)")
+        self.episode[:] = episode
 
     # -- state ----------------------------------------------------------------------------------
     def _read(self, i: int) -> None:
@@ -482,8 +491,6 @@ class ObstacleBatch:
         if not self._ready.all():
             raise _err(f"step before reset in env rows {np.flatnonzero(~self._ready)[:8].tolist()} (fix: call reset() first)")
         surge, yaw, heave = self._commands(action)
-        if self.domain is not None:
-            self.domain_played.step()
         s, sc, dt = self.s, self.cfg.scene, self.control_period
         if heave is None:
             thr = self.controller(self.eta, self.nu, surge, yaw, depth=self.hold_depth)

@@ -51,7 +51,7 @@ from uwrl.registry import TASKS
 from uwrl.sim.current import CurrentModel
 from uwrl.sim.frames import quat_to_rotmat, wrap_angle
 from uwrl.sim.hydrodynamics import FossenModel
-from uwrl.sim.randomize import DOMAIN_STREAM, DomainRandomization, DomainSampler, PlayedDraws
+from uwrl.sim.randomize import DOMAIN_STREAM, DomainRandomization, DomainSampler
 from uwrl.sim.vehicles import VehicleParams, load_vehicle
 
 __all__ = [
@@ -240,11 +240,22 @@ class WaypointBatch:
             self.model.current.rng = np.random.default_rng([int(seed), DOMAIN_STREAM, 1]) if self._domain_current \
                 else self.rng
 
+    def stream_state(self) -> dict:
+        """What a checkpoint keeps beside ``rng`` (the trainer's ``env_rng``) so that a resumed run
+        goes on with the next domain draws: their generator, and the current's when it is their own."""
+        own_current = self._domain_current and self.model.current is not None
+        return {"domain_rng": self.domain_rng.bit_generator.state,
+                "current_rng": self.model.current.rng.bit_generator.state if own_current else None}
+
+    def load_stream_state(self, state: dict) -> None:
+        self.domain_rng.bit_generator.state = state["domain_rng"]
+        if state.get("current_rng") is not None and self._domain_current:
+            self.model.current.rng.bit_generator.state = state["current_rng"]
+
     def set_domain(self, randomization: DomainRandomization) -> None:
         """Randomise the vehicle and the current of every episode (uwrl.sim.randomize; the task renders
         no camera, so water, light and camera ranges are recorded as not applied)."""
         self.domain = DomainSampler(randomization, self.params) if randomization.active else None
-        self.domain_played = PlayedDraws()      # env 0's, for the trainer's episode records
         if self.domain is not None and "current" in self.domain.applied and self.model.current is None:
             s = self.s      # a current of the draws' own: its resets take nothing from the waypoints' generator
             self._domain_current = True
@@ -264,8 +275,6 @@ class WaypointBatch:
             self.model.current.mean[idx] = np.asarray(self.s.current_mean) + np.array([d.current_of(x) for x in draws])
         for i, x in zip(idx, draws):
             self.domain_draws[i] = x
-        if idx.size and idx[0] == 0:
-            self.domain_played.reset(draws[0])
 
     # -- curriculum ---------------------------------------------------------------------------
     def set_stage(self, beta: float | None = None, beta_max: float | None = None, **settings) -> None:
@@ -392,8 +401,6 @@ class WaypointBatch:
 
     def step(self, action: np.ndarray):
         a = self._check_action(action)
-        if self.domain is not None:
-            self.domain_played.step()
         self.model.step(a)
         self.steps += 1
         obs = self._observe()

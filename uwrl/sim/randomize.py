@@ -22,12 +22,14 @@ sim's config object, which all envs share:
 
 Draws come from a generator the task core seeds from its own seed stream (the obstacle task: the
 episode's scene seed; the waypoint task: its seed), so a run's seed fixes every episode's draw.
+A draw travels beside the observations as one float64 row (:meth:`DomainSampler.encode`, decoded
+by :meth:`DomainSampler.decode`), so a trainer's episode records get it from any collector's
+batches, worker processes included.
 Optics apply only where a camera renders; a state-only task applies vehicle and current and
 records the rest as not applicable (``DomainSampler.applied``).
 """
 from __future__ import annotations
 
-import collections
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -39,7 +41,7 @@ from .optics import OpticsConfig, WaterType, available_waters, load_water
 from .vehicles import VehicleParams, load_vehicle
 
 __all__ = ["DomainRandomization", "WaterRanges", "LightRanges", "CameraRanges", "VehicleRanges", "CurrentRanges",
-           "DomainSampler", "PlayedDraws", "randomization_of", "vary_params", "PARTS", "DOMAIN_STREAM"]
+           "DomainSampler", "randomization_of", "vary_params", "PARTS", "DOMAIN_STREAM"]
 
 PARTS = ("water", "light", "camera", "vehicle", "current")
 DOMAIN_STREAM = 0xD0             # the draws' generator key beside a core's seed: its own stream, no other draw moves
@@ -231,6 +233,11 @@ class DomainSampler:
         v = cfg.vehicle
         if v is not None and v.damping_sets:
             self._sets = [self._damping_set(name) for name in v.damping_sets]
+        w = cfg.water
+        self._water_names = (list(w.types) or [water.name]) if "water" in self.applied else []
+        # the row layout of encode: each key of a draw (fixed by the parts applied) and its width
+        self._layout = [(k, len(x) if isinstance(x, list) else 1) for k, x in self.draw(np.random.default_rng(0)).items()]
+        self.width = sum(n for _, n in self._layout)
 
     def _damping_set(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         src = self.vehicle.source
@@ -277,6 +284,41 @@ class DomainSampler:
             out["current_speed"] = speed
             out["current_direction_deg"] = heading
             out["current_ned"] = [speed * math.cos(math.radians(heading)), speed * math.sin(math.radians(heading)), 0.0]
+        return out
+
+    # ------------------------------------------------------------ a draw as a row
+    def encode(self, draws) -> np.ndarray:
+        """(n, width) float64 rows of ``draws`` (a list of draws or None: a NaN row), exact: a draw's
+        floats are float64 already, its water a preset's index, its speck count a whole number."""
+        out = np.full((len(draws), self.width), np.nan)
+        for i, d in enumerate(draws):
+            if d is None:
+                continue
+            j = 0
+            for k, n in self._layout:
+                x = d[k]
+                out[i, j:j + n] = self._water_names.index(x) if k == "water" else x
+                j += n
+        return out
+
+    def decode(self, row) -> dict | None:
+        """The draw of one :meth:`encode` row (None for a NaN row: no draw yet)."""
+        row = np.asarray(row, np.float64)
+        if row.shape != (self.width,):
+            raise ValueError(f"a domain row has {row.size} values, this sampler's draws {self.width} "
+                             f"(fix: decode with the sampler of the run's own randomize settings)")
+        if np.isnan(row).all():
+            return None
+        out, j = {}, 0
+        for k, n in self._layout:
+            x = row[j:j + n]
+            j += n
+            if k == "water":
+                out[k] = self._water_names[int(x[0])]
+            elif k == "marine_snow":
+                out[k] = int(x[0])
+            else:
+                out[k] = [float(v) for v in x] if k == "current_ned" else float(x[0])
         return out
 
     # ------------------------------------------------------------ what a draw is
@@ -335,23 +377,3 @@ class DomainSampler:
             out["not_applied"] = f"{', '.join(self.not_applied)}: this task renders no camera"
         return out
 
-
-class PlayedDraws:
-    """One env's draws of the episodes it has played, oldest first: what a trainer's episode records
-    take as episodes end (``pop``). A draw joins at its episode's first step, so a reset that no step
-    follows (a collector's extra reset) leaves no entry."""
-
-    def __init__(self, maxlen: int = 10_000):
-        self._pending: dict | None = None
-        self._played: collections.deque = collections.deque(maxlen=maxlen)
-
-    def reset(self, draw: dict) -> None:
-        self._pending = draw
-
-    def step(self) -> None:
-        if self._pending is not None:
-            self._played.append(self._pending)
-            self._pending = None
-
-    def pop(self) -> dict | None:
-        return self._played.popleft() if self._played else None

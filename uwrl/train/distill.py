@@ -31,16 +31,20 @@ class DistillTrainerConfig(TrainerConfig):
     checkpoint_every_frames: int = 100_000
 
 
-def _step_batch(obs_key, obs, action, nxt, reward, done, success, pose, next_pose) -> TensorDict:
-    """One step of every env as the [envs, 1] batch the episode tracker reads (views, no copies)."""
+def _step_batch(obs_key, obs, action, nxt, reward, done, success, pose, next_pose, domain=None) -> TensorDict:
+    """One step of every env as the [envs, 1] batch the episode tracker reads (views, no copies);
+    ``domain``: the episodes' draws as rows (randomize=, DomainSampler.encode), or None."""
     n = len(reward)
     col = lambda a: torch.as_tensor(np.asarray(a)).reshape(n, 1, 1)  # noqa: E731
-    return TensorDict({
+    td = TensorDict({
         obs_key: torch.from_numpy(obs)[:, None], "action": torch.as_tensor(action)[:, None],
         "pose": torch.as_tensor(pose)[:, None],
         "next": {obs_key: torch.from_numpy(nxt)[:, None], "reward": col(reward), "done": col(done),
                  "success": col(success), "pose": torch.as_tensor(next_pose)[:, None]},
     }, batch_size=[n, 1])
+    if domain is not None:
+        td["domain"] = torch.from_numpy(domain)[:, None]
+    return td
 
 
 class DistillTrainer(FrameTrainer):
@@ -72,8 +76,10 @@ class DistillTrainer(FrameTrainer):
                 algo.observe(obs, labels)
                 nxt, reward, term, trunc, info = core.step(action)
                 done = term | trunc
+                domain = getattr(core, "domain", None)
                 self.track(_step_batch(self.env.obs_key, obs, action, nxt, reward, done, info["success"], pose,
-                                       info["pose"]), self.frames + n)
+                                       info["pose"], domain.encode(core.domain_draws) if domain else None),
+                           self.frames + n)
                 obs = core.reset(done) if done.any() else nxt
                 pose = core.pose_vector() if done.any() else info["pose"]
                 self.frames += n

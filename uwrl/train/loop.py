@@ -100,7 +100,8 @@ class EpisodeTracker:
                  obs_keys: list[str] | None = None, domain=None):
         """``camera_frame(obs row) -> image`` (the core's) when the task has a camera, else None;
         ``obs_keys``: the keys of a ``Dict`` observation (a row is then a dict, as in evaluation);
-        ``domain``: env 0's played draws (``randomize=``, uwrl.sim.randomize.PlayedDraws), or None."""
+        ``domain``: the core's DomainSampler (``randomize=``), which decodes the ``domain`` rows the
+        batches carry (from any collector), or None."""
         self.domain = domain
         self.obs_keys = list(obs_keys) if obs_keys else None
         self.ret = np.zeros(n)
@@ -134,7 +135,7 @@ class EpisodeTracker:
                 ep.step(batch["action"][0, t].tolist(), reward[0, t], done[0, t],
                         batch["action_value"][0, t].numpy() if has_q else None)
             if done[0, t]:
-                draw = self.domain.pop() if self.domain is not None else None
+                draw = self.domain.decode(batch["domain"][0, t].numpy()) if self.domain is not None else None
                 if ep is not None:
                     o = self._row(batch["next"], t)
                     ep.state(batch["next", "pose"][0, t].numpy(), frame=self.frame(o) if self.camera else None)
@@ -174,6 +175,8 @@ def build(cfg, run: Run, resume_state: dict | None):
         frames = int(resume_state["frames"])
         run.restore(resume_state)
         env.core.rng.bit_generator.state = resume_state["env_rng"]
+        if resume_state.get("env_stream") is not None:     # the next scenes and domain draws (stream_state)
+            env.core.load_stream_state(resume_state["env_stream"])
     return env, algo, frames
 
 
@@ -412,8 +415,7 @@ class FrameTrainer(Trainer):
         self.tracker = EpisodeTracker(self.T.num_envs, self.cfg.logger.train_episode_fraction, self.cfg.seed,
                                       self.env.obs_key, self.core.camera_frame if self.camera_topic else None,
                                       obs_keys=list(space.spaces) if isinstance(space, gym.spaces.Dict) else None,
-                                      domain=getattr(self.core, "domain_played", None)
-                                      if getattr(self.T, "collector", "local") == "local" else None)
+                                      domain=getattr(self.core, "domain", None))
         self.settings = self.core.describe()     # the configured task (evaluations use it)
 
     def log_row(self, seconds: float, advanced: int) -> dict:
@@ -432,8 +434,9 @@ class FrameTrainer(Trainer):
             self.run.record_episode("train", ep, frames, self.camera_topic, self.pose_topics)
 
     def checkpoint(self, with_buffer: bool = True) -> None:
+        stream = getattr(self.core, "stream_state", None)
         state = {"algo": self.algo.state_dict(), "frames": self.frames, "env_rng": self.core.rng.bit_generator.state,
-                 **self.extra_state()}
+                 "env_stream": stream() if stream else None, **self.extra_state()}
         self.run.save(state, self.algo.buffer if with_buffer and self.replay else None)
 
     def periodic_checkpoint(self) -> None:

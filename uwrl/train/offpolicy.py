@@ -35,7 +35,8 @@ class OffPolicyTrainer(FrameTrainer):
 
     def learn(self, batch) -> None:
         A = self.A
-        self.algo.observe(batch.exclude("action_value", "chosen_action_value", "collector", "pose", ("next", "pose")))
+        self.algo.observe(batch.exclude("action_value", "chosen_action_value", "collector", "pose", ("next", "pose"),
+                                       "domain", ("next", "domain")))
         if self.frames >= A.learning_starts:
             self.update_debt += batch.numel() * A.updates_per_frame
             while self.update_debt >= 1:

@@ -78,7 +78,7 @@ class OnPolicyTrainer(FrameTrainer):
 
     def learn(self, batch) -> None:
         A, n = self.A, batch.numel()
-        batch = batch.exclude("collector", "pose", ("next", "pose"))
+        batch = batch.exclude("collector", "pose", ("next", "pose"), "domain", ("next", "domain"))
         batch["next", "reward"] = batch["next", "reward"] * A.reward_scale
         if A.lr_schedule == "linear":
             self.algo.set_lr(A.lr * max(0.0, 1.0 - (self.frames - n) / self.T.total_frames))
