@@ -58,6 +58,48 @@ def _rate(step, frames_per_call: int, min_s: float) -> float:
     return n * frames_per_call / seconds
 
 
+def _raycast_torch_rows(cam, geoms, pos, quat, bare: float, setting: str, min_s: float) -> list[dict]:
+    """The raycast renderer's torch backend at batch 1 and ``len(geoms)``: on the CPU with one thread, and,
+    when torch sees a GPU, on it into NumPy arrays (what the env takes) and on the device alone."""
+    import torch
+
+    from uwrl.sim.raycast import RaycastRenderer
+
+    batch, rows = len(geoms), []
+    poses = [cam.pose(pos[b], quat[b]) for b in range(batch)]
+    C, Rm = np.stack([c for c, _ in poses]), np.stack([r for _, r in poses])
+    gpu = torch.cuda.is_available()
+    runs = [("cpu", True)] + ([("cuda", True), ("cuda", False)] if gpu else [])
+    threads = torch.get_num_threads()
+    for device, host in runs:
+        rr = RaycastRenderer(cam, backend="torch", device=device)
+        if device == "cpu":
+            torch.set_num_threads(1)
+        try:
+            for n in (1, batch):
+                if host:
+                    o = rr.render(geoms[:n], pos[:n], quat[:n])
+                    step = lambda: rr.render(geoms[:n], pos[:n], quat[:n], out=o)  # noqa: E731
+                else:
+                    def step():
+                        rr._torch.render_tensors(geoms[:n], C[:n], Rm[:n])
+                        torch.cuda.synchronize()
+                rate = _rate(step, n, min_s)
+                where = ("the CPU, one thread" if device == "cpu" else
+                         f"{torch.cuda.get_device_name()}, " + ("into the previous call's NumPy output arrays"
+                                                               if host else "outputs left on the device, poses given"))
+                rows.append({"bench": f"raycast depth+range+ids 416x128, batch {n}, torch {device}"
+                                      f"{'' if host else ' on-device'}",
+                             "frames_per_s": rate, "ratio_to_bare_render": rate / bare,
+                             "settings": setting + f"; backend torch on {where}"
+                                                   + ("" if gpu else "; torch sees no CUDA GPU: no cuda rows")})
+        finally:
+            torch.set_num_threads(threads)
+    if not gpu:
+        print("raycast torch: torch sees no CUDA GPU, the cuda rows are skipped")
+    return rows
+
+
 def bench_env(sizes=(1, 16, 256, 1024), min_s: float = 2.0) -> list[dict]:
     import gymnasium as gym
 
@@ -306,6 +348,7 @@ def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
                "settings": setting + f"; backend {backend}, {n} scene(s) and pose(s) per call into the previous "
                                      f"call's output arrays, one thread"}
               for backend in ("numba", "numpy") for i, n in enumerate((1, batch)))]
+    rows += _raycast_torch_rows(cam, geoms, pos, quat, bare, setting, min_s)
     env_rates = {}
     for renderer in ("pybullet", "raycast"):
         core = _obstacle_core(416, 128, observation="depth", extra=("sim.scene.density=10.0", f"sim.renderer={renderer}"))
