@@ -124,7 +124,7 @@ def test_the_floor_mesh_reaches_past_its_box_where_pybullet_draws_it(client):
 
 
 def test_quad_numba_equals_numpy_and_inside_a_solid_is_defined():
-    """Bit for bit over poses anywhere (above the trunks, under the ground, straight up and down, inside a
+    """Batched over both scene kinds, bit for bit over poses anywhere (above the trunks, under the ground, straight up and down, inside a
     trunk, a pillar, a box); a camera inside a solid or under the ground sees that body at near."""
     cam = _camera(48, 32)
     rng = np.random.default_rng(2)
@@ -155,6 +155,9 @@ def test_quad_numba_equals_numpy_and_inside_a_solid_is_defined():
     for k in ("depth", "range", "segmentation", "hit"):
         assert np.array_equal(ref[k], out[k]), (k, np.argwhere(ref[k] != out[k])[:5])
     assert out["hit"].any() and (~out["hit"]).any()
+    one = RaycastRenderer(cam, backend="numba")
+    for b in (0, 7, 12, 19):                          # batched = one by one
+        assert np.array_equal(one.render_one(geoms[b], pos[b], quat[b])["depth"], out["depth"][b]), b
     for b, body in inside:
         assert np.all(out["depth"][b] == np.float32(cam.near)) and np.all(out["segmentation"][b] == body), b
 
