@@ -468,6 +468,42 @@ CLOSED_LOOP = (("d3qn_simdepth", "sim depth -> CtrlNet"), ("d3qn_monodepth", "RG
                ("obstacle_straight", "straight ahead (render + control only)"))
 
 
+def closed_loop_rate(cfg, min_s: float) -> dict:
+    """One vehicle (batch 1) of ``cfg``'s experiment in closed loop for ``min_s`` s: the policy's greedy
+    decision, then the core's step (physics, render, perception in the observation path).
+    ``steps_per_s`` leaves out the episode resets (each builds a new scene), ``steps_per_s_with_resets``
+    counts them in; ``camera`` is the core's description of its camera."""
+    import torch
+
+    from uwrl.build import make_algo, make_core, make_env
+
+    torch.manual_seed(0)
+    algo = make_algo(cfg, make_env(cfg, 1, seed=0))
+    core = make_core(cfg, 1, seed=0)
+    obs = core.reset()
+    discrete = hasattr(core.action_space, "n")
+    resets, t_reset = 0, 0.0
+
+    def step():
+        nonlocal obs, resets, t_reset
+        a = algo.act_greedy({k: torch.as_tensor(v) for k, v in obs.items()})[0].numpy()
+        o, _, term, trunc, _ = core.step(a.astype(np.int64) if discrete else a)
+        if (term | trunc).any():   # a new scene is built: not part of a control step
+            t0 = time.perf_counter()
+            o = core.reset()
+            t_reset += time.perf_counter() - t0
+            resets += 1
+        obs = o
+
+    step()   # warm-up here, so that a reset in it is not counted below
+    resets, t_reset = 0, 0.0    # what step() counts from here on
+    n, elapsed = _timed(step, min_s, warm_up=False)
+    camera = core.describe()["camera"]
+    core.close()
+    return {"steps_per_s": n / (elapsed - t_reset), "steps_per_s_with_resets": n / elapsed,
+            "episode_resets": resets, "steps": n, "camera": camera}
+
+
 def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[dict]:
     """Closed-loop control rate of one vehicle (batch 1) per pipeline on the whole machine: camera
     render, perception (the latest trained checkpoint, or seed-0 weights of the same architecture
@@ -479,7 +515,6 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
     import torch
     from uwrl.config import compose_config
 
-    from uwrl.build import make_algo, make_core, make_env
     from uwrl.perception.checkpoint import latest_checkpoint, save_checkpoint
     from uwrl.perception.models import MODELS
 
@@ -503,35 +538,12 @@ def bench_closed_loop(min_s: float = 5.0, fast_variants: bool = True) -> list[di
             for label, extra in variants:
                 cfg = compose_config([f"exp={exp}", *extra]
                                   + ([f"perception.checkpoint={ck}"] if ck else []))
-                torch.manual_seed(0)
-                algo = make_algo(cfg, make_env(cfg, 1, seed=0))
-                core = make_core(cfg, 1, seed=0)
-                obs = core.reset()
-                discrete = hasattr(core.action_space, "n")
-
-                resets, t_reset = 0, 0.0
-
-                def step():
-                    nonlocal obs, resets, t_reset
-                    a = algo.act_greedy({k: torch.as_tensor(v) for k, v in obs.items()})[0].numpy()
-                    o, _, term, trunc, _ = core.step(a.astype(np.int64) if discrete else a)
-                    if (term | trunc).any():   # a new scene is built: not part of a control step
-                        t0 = time.perf_counter()
-                        o = core.reset()
-                        t_reset += time.perf_counter() - t0
-                        resets += 1
-                    obs = o
-
-                step()   # warm-up here, so that a reset in it is not counted below
-                resets, t_reset = 0, 0.0    # what step() counts from here on
-                n, elapsed = _timed(step, min_s, warm_up=False)
-                core.close()
+                r = closed_loop_rate(cfg, min_s)
+                camera = r.pop("camera")
                 if name != "none" and cfg.perception.observe.bf16 and not extra:
                     label = "bf16 + channels-last" if cfg.perception.observe.channels_last else "bf16"
-                rows.append({"bench": f"closed loop {exp} ({label})", "steps_per_s": n / (elapsed - t_reset),
-                             "steps_per_s_with_resets": n / elapsed, "episode_resets": resets, "steps": n,
-                             "pipeline": pipeline,
+                rows.append({"bench": f"closed loop {exp} ({label})", **r, "pipeline": pipeline,
                              "perception_checkpoint": str(ck) if trained else "untrained weights (speed only)",
-                             "settings": f"1 vehicle, {core.describe()['camera']}, control {cfg.sim.control_hz} Hz "
+                             "settings": f"1 vehicle, {camera}, control {cfg.sim.control_hz} Hz "
                                          f"in sim time; torch threads {torch.get_num_threads()}"})
     return rows

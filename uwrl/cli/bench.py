@@ -22,6 +22,8 @@ def main(argv=None) -> int:
     ap.add_argument("--raycast-only", action="store_true", help="the raycast renderer rows only")
     ap.add_argument("--skip-pixel-dqn", action="store_true", help="no pixel-DQN learner rows")
     ap.add_argument("--pixel-dqn-only", action="store_true", help="the pixel-DQN learner rows only (uwrl.bench.pixel_dqn)")
+    ap.add_argument("--skip-quad", action="store_true", help="no quadrotor rows")
+    ap.add_argument("--quad-only", action="store_true", help="the quadrotor rows only (uwrl.bench.quad)")
     a = ap.parse_args(argv)
     if a.raycast_only:
         a.skip_closed_loop = a.skip_perception = a.skip_train = a.obstacle_only = True
@@ -29,6 +31,9 @@ def main(argv=None) -> int:
         a.skip_obstacle = a.skip_perception = a.skip_train = a.obstacle_only = True
     if a.pixel_dqn_only:
         a.skip_closed_loop = a.skip_obstacle = a.skip_perception = a.skip_train = a.obstacle_only = True
+    if a.quad_only:
+        a.skip_closed_loop = a.skip_obstacle = a.skip_perception = a.skip_train = a.skip_pixel_dqn = True
+        a.obstacle_only = True
     load_before = [round(x, 2) for x in os.getloadavg()]
     rows = [] if a.obstacle_only or a.pixel_dqn_only else bench_env() + bench_waypoint()
     if not a.skip_closed_loop and (a.closed_loop_only or not a.obstacle_only):
@@ -52,6 +57,10 @@ def main(argv=None) -> int:
         from uwrl.bench.pixel_dqn import bench_pixel_dqn
 
         rows += bench_pixel_dqn()
+    if not a.skip_quad and (a.quad_only or not (a.obstacle_only or a.pixel_dqn_only)):
+        from uwrl.bench.quad import bench_quad
+
+        rows += bench_quad()
     info = machine()
     info["load_avg_at_start"] = load_before   # other processes' load: the rates are only comparable when it is ~0
     a.out.parent.mkdir(parents=True, exist_ok=True)
