@@ -7,6 +7,7 @@ import pybullet as p
 import pytest
 
 from test_raycast import EDGE_FREE_MEDIAN_M, EDGE_FREE_SHARE, EDGE_FREE_WITHIN_M, ID_SHARE, _edges
+from test_raycast_torch import _assert_matches_reference
 from uwrl.envs.quad_flight import QuadFlightBatch, QuadObstacleSettings, QuadWaypointSettings
 from uwrl.sim.camera import Camera
 from uwrl.sim.frames import euler_to_quat
@@ -162,6 +163,20 @@ def test_quad_numba_equals_numpy_and_inside_a_solid_is_defined():
         assert np.all(out["depth"][b] == np.float32(cam.near)) and np.all(out["segmentation"][b] == body), b
 
 
+def test_quad_torch_backend_matches_the_numpy_reference():
+    cam = _camera(48, 32)
+    rng = np.random.default_rng(4)
+    geoms, poses = [], []
+    for kind in KINDS:
+        scene = generate_quad_scene(QuadSceneConfig(kind=kind), 1)
+        g = RaycastGeometry.from_quad_scene(scene)
+        geoms += [g] * 4
+        poses += _flight_poses(g, scene, rng, 4, cam)
+    pos, quat = np.stack([a for a, _ in poses]), np.stack([b for _, b in poses])
+    ref = RaycastRenderer(cam, backend="numpy").render(geoms, pos, quat)
+    _assert_matches_reference(RaycastRenderer(cam, backend="torch", device="cpu").render(geoms, pos, quat), ref, cam)
+
+
 def test_corridor_ceiling_and_walls_from_inside():
     """Straight up the camera sees the ceiling (a box above it) at its height over the camera, and sideways
     level the side wall at its distance: the ceiling neither hides nor is hidden by what lies below it."""
@@ -218,6 +233,8 @@ def test_raycast_refuses_rgb_and_bad_names_in_one_line():
         QuadrotorConfig(renderer="opengl")
     with pytest.raises(ValueError, match=r"quadrotor: raycast_backend must be one of .*fix: sim.raycast_backend=auto"):
         QuadrotorConfig(renderer="raycast", raycast_backend="opencl")
+    with pytest.raises(ValueError, match=r"quadrotor: raycast_device must be auto, cpu, cuda or cuda:N .*fix: sim.raycast_device=cpu"):
+        QuadrotorConfig(renderer="raycast", raycast_device="gpu")
     sim = QuadrotorSim({"renderer": "raycast", "scene": {"density": 0.0, "length": 10.0, "texture": False}})
     try:
         with pytest.raises(ValueError, match=r"renderer=raycast"):

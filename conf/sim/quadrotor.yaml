@@ -9,5 +9,8 @@ control_hz: 48.0
 # Camera renderer: pybullet (TinyRenderer: RGB, depth, segmentation; the reference) or raycast
 # (uwrl/sim/raycast.py: depth, range and ids in closed form from the forest/corridor shapes, no RGB).
 renderer: pybullet
-# raycast's backend: numba (compiled kernel, the same images bit for bit), numpy, or auto (numba if installed)
+# raycast's backend: numba (compiled kernel, the same images bit for bit), numpy, torch (on raycast_device),
+# or auto (torch when raycast_device resolves to cuda, else numba if installed)
 raycast_backend: auto
+# where the torch backend renders: the run's device (auto | cpu | cuda | cuda:N)
+raycast_device: ${oc.select:device,cpu}

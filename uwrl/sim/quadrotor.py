@@ -546,7 +546,8 @@ class QuadrotorConfig:
     contact_tolerance: float = 0.005                     # m, a contact closer than this is a collision
     seed: int = 0                                        # scene seed of the first reset
     renderer: str = "pybullet"                           # pybullet (TinyRenderer) | raycast (depth, range, ids only)
-    raycast_backend: str = "auto"                        # raycast's: numba (compiled) | numpy | auto (numba if present)
+    raycast_backend: str = "auto"                        # raycast's: numba (compiled) | numpy | torch | auto (torch on cuda, else numba)
+    raycast_device: str = "cpu"                          # where raycast's torch backend renders (conf: the run's device)
 
     def __post_init__(self) -> None:
         from .raycast import BACKENDS, RENDERERS
@@ -560,6 +561,12 @@ class QuadrotorConfig:
         if self.raycast_backend not in BACKENDS:
             raise ValueError(f"quadrotor: raycast_backend must be one of {', '.join(BACKENDS)} "
                              f"(got {self.raycast_backend!r}) (fix: sim.raycast_backend=auto)")
+        if self.renderer == "raycast" and self.raycast_device != "cpu":
+            from uwrl.device import is_device_name
+
+            if not is_device_name(self.raycast_device):
+                raise ValueError(f"quadrotor: raycast_device must be auto, cpu, cuda or cuda:N (got {self.raycast_device!r}) "
+                                 f"(fix: sim.raycast_device=cpu)")
 
     @classmethod
     def from_mapping(cls, m: Any) -> "QuadrotorConfig":
@@ -625,7 +632,7 @@ class QuadrotorSim:
         if cfg.renderer == "raycast":
             from .raycast import RaycastRenderer
 
-            self.raycaster = RaycastRenderer(self.camera, backend=cfg.raycast_backend)
+            self.raycaster = RaycastRenderer(self.camera, backend=cfg.raycast_backend, device=cfg.raycast_device)
         self.raycast_geometry = None
         self.client = p.connect(p.DIRECT)
         self.body: QuadrotorBody | None = None
