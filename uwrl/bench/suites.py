@@ -305,7 +305,8 @@ def bench_obstacle(min_s: float = 3.0) -> list[dict]:
 def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
     """``sim.renderer=raycast`` against PyBullet's getCameraImage in the same process: 416x128 depth
     frames/s at batch 1 and ``batch`` (one call, ``batch`` scenes and poses), and the obstacle env's
-    and the quadrotor's quad_obstacle env's steps/s with a depth observation under either renderer. Scenes: the closed-loop task's (density 10);
+    and the quadrotor's quad_obstacle env's steps/s with a depth observation under either renderer; the
+    drone camera's 128x96 frames/s in the forest and the corridor (``_quad_camera_rows``). Scenes: the closed-loop task's (density 10);
     poses near the start, heading +-0.5 rad, roll and pitch ~0.02 rad (what the task's vehicle shows)."""
     import pybullet as p
 
@@ -358,6 +359,7 @@ def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
                      **({"ratio_to_bare_render": env_rates[renderer] / env_rates["pybullet"]} if renderer == "raycast" else {}),
                      "settings": "BlueROV2 Heavy, physics 240 Hz / control 20 Hz, random discrete actions, density 10, "
                                  "resets included; the raycast ratio is to the env with renderer=pybullet"})
+    rows += _quad_camera_rows(rng, min_s)
     quad = {}
     for renderer in ("pybullet", "raycast"):
         core = bench_core(["sim=quadrotor", "task=quad_obstacle", f"sim.renderer={renderer}"])
@@ -373,6 +375,60 @@ def bench_raycast(min_s: float = 3.0, batch: int = 64) -> list[dict]:
                                  f"textured {d['scene']['kind']} {d['scene']['length']:g} x {d['scene']['width']:g} m, "
                                  f"forward 1-1.5 m/s weaving +-0.3 rad/s, 1 drone; resets (a new forest each) timed "
                                  f"apart; the raycast ratio is to the env with renderer=pybullet"})
+    return rows
+
+
+def _quad_camera_rows(rng, min_s: float, n: int = 32) -> list[dict]:
+    """The drone camera's 128x96 depth frames/s in scene 0 of the forest and of the corridor: bare
+    getCameraImage and raycast (numba, batch 1, into the previous call's arrays) at the same n poses,
+    1.5 m up, heading +-0.5 rad, roll and pitch ~0.1 rad, the camera >= 0.3 m from every footprint."""
+    import pybullet as p
+
+    from uwrl.sim.camera import Camera
+    from uwrl.sim.frames import euler_to_quat
+    from uwrl.sim.quad_scenes import QuadSceneConfig, build_quad_scene, generate_quad_scene
+    from uwrl.sim.quadrotor import QuadrotorConfig, camera_config
+    from uwrl.sim.raycast import RaycastGeometry, RaycastRenderer
+
+    cam = Camera(camera_config(QuadrotorConfig()))
+    rows = []
+    for kind in ("forest", "indoor"):
+        scene = generate_quad_scene(QuadSceneConfig(kind=kind), 0)
+        fp, cfg = scene.footprints(), scene.config
+        poses = []
+        while len(poses) < n:
+            pos = np.array([rng.uniform(0.0, cfg.length), rng.uniform(-0.4, 0.4) * cfg.width, -1.5])
+            c = cam.pose(pos, euler_to_quat(np.zeros(3)))[0]
+            circ = fp["circles"]
+            lo, hi = fp["rectangles"].min(1) - 0.3, fp["rectangles"].max(1) + 0.3     # axis-aligned in these scenes
+            if (np.hypot(circ[:, 0] - c[0], circ[:, 1] - c[1]) > circ[:, 2] + 0.3).all() and \
+                    not ((lo <= c[:2]) & (c[:2] <= hi)).all(1).any():
+                poses.append((pos, euler_to_quat(np.array([rng.normal(0, 0.1), rng.normal(0, 0.1), rng.uniform(-0.5, 0.5)]))))
+        client = p.connect(p.DIRECT)
+        try:
+            geom = RaycastGeometry.from_quad_scene(scene, build_quad_scene(scene, client))
+            k = [0]
+
+            def bullet():
+                k[0] = (k[0] + 1) % n
+                cam.raw_image(client, *poses[k[0]])
+            bare = _rate(bullet, 1, min_s)
+        finally:
+            p.disconnect(client)
+        rr = RaycastRenderer(cam, backend="numba")
+        out = rr.render_one(geom, *poses[0])
+        out = {key: v[None] for key, v in out.items()}
+
+        def ray():
+            k[0] = (k[0] + 1) % n
+            pos, q = poses[k[0]]
+            rr.render([geom], pos[None], q[None], out=out)
+        fps = _rate(ray, 1, min_s)
+        setting = f"{cam.width}x{cam.height}, hfov {cam.cfg.hfov_deg:g} deg, far {cam.far:g} m, textured {kind} scene 0, 1 process"
+        rows += [{"bench": f"bare getCameraImage {cam.width}x{cam.height}, quad {kind}", "frames_per_s": bare,
+                  "settings": setting + "; PyBullet TinyRenderer with segmentation, the raycast row's poses"},
+                 {"bench": f"raycast depth+range+ids {cam.width}x{cam.height}, quad {kind}", "frames_per_s": fps,
+                  "ratio_to_bare_render": fps / bare, "settings": setting + "; backend numba, batch 1, one thread"}]
     return rows
 
 
