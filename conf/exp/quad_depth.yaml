@@ -1,0 +1,28 @@
+# @package _global_
+# Seed 003's supervised depth net (DenseDepth-style, residual blocks in the skip connections, loss
+# 0.1 L1 + gradient + DSSIM [S L44-78]; uwrl's ResNet18 encoder from scratch, issue 16 §5) at the
+# quadrotor camera's 128x96 on the forest waypoint dataset's ground-truth depth; Adam 1e-4, batch 4
+# [S L143]. Metric, scored without scaling on the test split, depth capped at the dataset's 20 m
+# (the camera's far plane). Its model.pt is the depth net of the quad_waypoint* closed loops
+# (perception.checkpoint=latest:quad_depth).
+defaults:
+  - override /perception: supervised_depth
+  - override /algo: perception
+  - override /dataset: quad_forest
+
+# Budget (issue 16 §11: runs <= 45 min on the 2-core machine): a step at 416x128 took 1.5 s at 1
+# thread (conf/exp/supervised_depth.yaml); 128x96 has 4.3x fewer pixels, so ~0.35-0.5 s a step
+# (estimate, load-dependent): 4000 steps x 4 = 16 k frames (0.83 of an epoch of 19.2 k) ~ 25-35 min +
+# validation and test.
+threads: 1
+perception:
+  height: 96
+  width: 128
+  max_depth: 20.0       # m, the net regresses depth / 20: the camera's far plane (issue 16 §1)
+  lr: 1.0e-4
+  batch_size: 4
+trainer:
+  total_steps: 4000
+  epochs: 0
+  val_every_steps: 1000
+  val_images: 200       # evenly spaced val frames per validation (of 3.2 k)
