@@ -241,3 +241,11 @@ def test_raycast_refuses_rgb_and_bad_names_in_one_line():
             sim.observe(np.empty((3, 96, 128), np.uint8), None)
     finally:
         sim.close()
+
+
+def test_a_quad_dataset_on_raycast_is_refused_in_one_line():
+    from conftest import compose_cfg
+    from uwrl.config import validate
+
+    with pytest.raises(ValueError, match=r"^dataset: sim.renderer=raycast draws no RGB.*\(fix: sim.renderer=pybullet\)$"):
+        validate(compose_cfg(["dataset=quad_tiny", "+dataset.sim.renderer=raycast"]))

@@ -112,6 +112,8 @@ class QuadDatasetSettings(DatasetSettings):
             sc = QuadSceneConfig.from_mapping(self.sim_config().scene)
         except (ValueError, TypeError) as e:
             raise ValueError(f"dataset: sim.scene: {str(e).splitlines()[0]}") from None
+        need(self.sim_config().renderer == "pybullet", "sim.renderer=raycast draws no RGB, which the dataset records "
+                                                        "(fix: sim.renderer=pybullet)")
         corridor = 2 * self.expert.inflation
         need(sc.min_gap >= corridor,
              f"sim.scene.min_gap={sc.min_gap:g} m is narrower than the expert's corridor 2 x expert.inflation = "
