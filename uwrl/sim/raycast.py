@@ -212,8 +212,9 @@ class RaycastGeometry:
         that :func:`~uwrl.sim.quad_scenes.build_quad_scene` makes; ``body_to_obstacle`` its {body id: obstacle
         index} (default: the ids a fresh client gives).
 
-        Trunks and pillars: circles of ``CYLINDER_RADIUS_SCALE`` r (drawn as PyBullet's cylinder, as the
-        pillars here). Walls and boxes: rectangles over their depth slab, one per texture piece. Ground and
+        Trunks and pillars: circles of ``CYLINDER_RADIUS_SCALE`` r (PyBullet's cylinders as the seafloor
+        pillars; measured on 12 m trunks of r 0.15-0.4 m and 3 m pillars of r 0.1-0.25 m, head-on over 96
+        rotations: faces at 0.929..1.003 r, median 0.986). Walls and boxes: rectangles over their depth slab, one per texture piece. Ground and
         floor: their box and tiled mesh (1 mm above), floor-like (never hidden, below the top counts as
         inside). The ceiling: its pieces' bottom faces (zero-thickness rectangles at the corridor's top):
         from inside the corridor nothing else of it shows (its sides lie outside the walls), and a box
