@@ -45,6 +45,32 @@ def tiny_perception_checkpoint(name: str, directory) -> str:
     if cls.camera_keys:
         kw["camera"] = {"fx_over_width": 0.6, "baseline": 0.12}
     return str(save_checkpoint(f"{directory}/{name}.pt", cls(settings), **kw))
+def tiny_init_source(text: str, directory, tiny: list[str]) -> str:
+    """``algo.init_from``'s source as a finished run at the tiny budget's sizes: ``latest:<exp>``'s
+    algorithm built, untrained, and saved as make train leaves a run (tests only: the experiments
+    start from trained runs under outputs/)."""
+    from pathlib import Path
+
+    import torch
+    from omegaconf import OmegaConf
+
+    from uwrl.build import make_algo, make_env
+    from uwrl.jsonio import dump_json
+
+    exp = str(text).partition("latest:")[2] or str(text)
+    src = compose_cfg([f"exp={exp}"])
+    expert = TINY_EXPERT[src.algo.expert] if src.algo.name == "dagger" else []
+    cfg = compose_cfg([f"exp={exp}", *tiny, *TINY_ALGO[src.algo.name], *expert])
+    torch.manual_seed(0)        # the same weights whichever tests ran before in this process
+    algo = make_algo(cfg, make_env(cfg, 1, seed=0))
+    run = Path(directory) / "init_from" / exp
+    (run / "checkpoints").mkdir(parents=True, exist_ok=True)
+    (run / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    torch.save({"algo": algo.state_dict(), "frames": 0}, run / "checkpoints" / "last.pt")
+    dump_json(run / "metrics.json", {"frames": 0})
+    return str(run)
+
+
 TINY_EVALUATE = ["trainer.final_eval_episodes=4", "logger.progress=false", "threads=1"]
 # trainer=perception: the `tiny` preset with a 64x64 camera (the depth nets' ResNet18 needs more than
 # 32 rows), recorded once per session into a temporary data root; a few steps, validation twice, a
@@ -102,6 +128,8 @@ def train_tiny(tmp_path, request, monkeypatch):
         if base.algo.name == "wpnet":                                   # a waypoint net in the loop
             tiny = [*tiny, f"algo.checkpoint={tiny_perception_checkpoint('wpnet', tmp_path)}"]
         expert = TINY_EXPERT[base.algo.expert] if base.algo.name == "dagger" else []
+        if base.algo.get("init_from"):                                  # a trained run to start from
+            tiny = [*tiny, f"algo.init_from={tiny_init_source(base.algo.init_from, tmp_path, tiny)}"]
         overrides = [f"exp={exp}", *tiny, *TINY_ALGO[base.algo.name], *expert, *extra]
         cfg = compose_cfg(overrides)
         d = run_dir or tmp_path / f"{exp}-{len(list(tmp_path.iterdir()))}"

@@ -318,6 +318,12 @@ def test_obstacle_table_takes_the_latest_runs_and_refuses_other_test_episodes(tm
     assert by["straight ahead"]["distance_made_good"] == 6.0
     expert = next(r for r in by.values() if r["run"].startswith(str(d)))
     assert expert["vs_straight"] is None
+    # a fine-tuned run names the run it started from and that run's frames beside its own
+    ft = _fake_run(tmp_path, "obstacle_distill_depth_rl", "2026-01-01_00-00-00", 14.0, task, frames=100)
+    (ft / "init_from.json").write_text(json.dumps({"run": str(tmp_path / "obstacle_distill_depth" / "x"), "frames": 7040}))
+    md = to_markdown(build_table(tmp_path))
+    row = next(ln for ln in md.splitlines() if ln.startswith("| DQN fine-tuned from the depth student"))
+    assert "14.00" in row and "100 frames" in row and "from obstacle_distill_depth (7040 frames)" in row
     _fake_run(tmp_path, "obstacle_random", "2026-01-01_00-00-00", 3.0, {**task, "max_steps": 100})
     with pytest.raises(ValueError, match="max_steps"):
         build_table(tmp_path)

@@ -8,11 +8,13 @@ the d3qn-on-simulator-depth policy evaluated on GeoNet depth (``make eval RUN=<i
 ARGS="--perception geonet --set sim.scene.texture=true"``, read from
 ``<run>/eval_geonet_sim.scene.texture-true/``, else ``<run>/eval_geonet/``), transmission escape, the privileged
 expert (``obstacle_expert``: the scene's map and the true pose, an upper bound), its DAgger students
-(``obstacle_distill_depth``, ``obstacle_distill_rgb``: the camera alone) and the two
+(``obstacle_distill_depth``, ``obstacle_distill_rgb``: the camera alone), the depth student
+fine-tuned by DQN (``obstacle_distill_depth_rl``) and the two
 baselines (straight ahead, random). Columns: distance made good (mean ± std, m), collision rate,
 success rate (crossed the field), mean return, control rate (vehicle steps per wall-clock
 second of the whole loop in the batched evaluation: render + perception + policy), and the
-training budget. Rows scored on other test episodes (another task setting or count) are refused;
+training budget (a run started from another, ``init_from.json`` in its directory, names the
+source and its frames). Rows scored on other test episodes (another task setting or count) are refused;
 textured scenes (``sim.scene.texture``, what GeoNet is trained on) count as the same episodes, their
 geometry being identical, and are marked.
 
@@ -52,6 +54,7 @@ ROWS = (("d3qn_simdepth", "", "d3qn (a) simulator depth", "sim depth -> CtrlNet"
         ("transmission_escape", "", "transmission escape (seed 001)", "RGB -> transmission CNN -> escape -> P"),
         ("obstacle_expert", "", "expert (privileged map)", "scene map + true pose -> wavefront -> action rollouts"),
         ("obstacle_distill_depth", "", "DAgger student of the expert, depth", "sim depth (raycast) -> obstacle CNN"),
+        ("obstacle_distill_depth_rl", "", "DQN fine-tuned from the depth student", "sim depth (raycast) -> obstacle CNN"),
         ("obstacle_distill_rgb", "", "DAgger student of the expert, RGB", "RGB -> obstacle CNN"),
         ("obstacle_straight", "", "straight ahead", "constant 0.6 m/s"),
         ("obstacle_random", "", "random actions", "uniform over the 10 actions"))
@@ -101,6 +104,8 @@ def _row(run: Path, subs: str | tuple[str, ...], label: str, pipeline: str) -> d
            "distance_made_good_std": m.get("eval/distance_made_good_std"),
            "frames": base.get("frames", 0), "train_minutes": round(base.get("wall_s", 0.0) / 60, 1),
            "task": task}
+    if (run / "init_from.json").is_file():
+        row["init_from"] = json.loads((run / "init_from.json").read_text())
     for k, _, _ in COLUMNS:
         row[k] = m.get(f"eval/{k}")
     if row["distance_made_good"] is None:
@@ -150,6 +155,9 @@ def to_markdown(t: dict) -> str:
             cells.append(cell)
         vs = "–" if r["vs_straight"] is None else f"{r['vs_straight']:.2f}"
         train = f"{r['frames']} frames, {r['train_minutes']} min" if r["frames"] else "none"
+        if r.get("init_from"):
+            src = r["init_from"]
+            train += f" from {Path(src['run']).parent.name} ({src.get('frames', 0)} frames)"
         lines.append(f"| {r['label']} ({r['pipeline']}) | " + " | ".join(cells) + f" | {vs} | {train} |")
     lines += ["", "Runs: " + "; ".join(r["run"] for r in t["rows"])]
     return "\n".join(lines) + "\n"
