@@ -14,8 +14,9 @@ CPU trace's per-column occluder bookkeeping. So the work is dense passes over pa
        precision. Pairs go in chunks of ``pixel_budget`` pixels to bound memory.
 The seafloor is its box and mesh prisms (the CPU trace's plane shortcut gives the same surface); a camera
 inside a solid sees it everywhere (depth = near, its id), as there. The depth differs from the CPU trace's
-by its id packing (< 2^(nbits-23) of the depth) and float32 rounding; ids differ where two surfaces lie
-within that of each other.
+by its id packing (< 2^(nbits-23) of the depth, which it truncates) and float32 rounding: ids differ where
+two surfaces lie within that of each other, and a surface within that past far is a hit at far there, a
+miss here.
 """
 from __future__ import annotations
 
