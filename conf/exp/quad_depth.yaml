@@ -10,10 +10,10 @@ defaults:
   - override /algo: perception
   - override /dataset: quad_forest
 
-# Budget (issue 16 §11: runs <= 45 min on the 2-core machine): a step at 416x128 took 1.5 s at 1
-# thread (conf/exp/supervised_depth.yaml); 128x96 has 4.3x fewer pixels, so ~0.35-0.5 s a step
-# (estimate, load-dependent): 4000 steps x 4 = 16 k frames (0.83 of an epoch of 19.2 k) ~ 25-35 min +
-# validation and test.
+# Budget (issue 16 §11: runs <= 45 min on the 2-core machine): 40 steps of this experiment on quad_tiny's
+# 128x96 frames took 0.6 s of CPU a step at 1 thread (2026-12-17, load average 5 from other jobs: 4 s of
+# wall a step there), so 3000 steps x 4 = 12 k frames (0.63 of an epoch of 19.2 k) ~ 30 min of one idle
+# core, + 3 validations of 200 frames and 1200 evenly spaced test frames (of 4.8 k) ~ 5 min.
 threads: 1
 perception:
   height: 96
@@ -22,7 +22,8 @@ perception:
   lr: 1.0e-4
   batch_size: 4
 trainer:
-  total_steps: 4000
+  total_steps: 3000
   epochs: 0
   val_every_steps: 1000
   val_images: 200       # evenly spaced val frames per validation (of 3.2 k)
+  test_images: 1200     # evenly spaced test frames scored at the end (of 4.8 k)
