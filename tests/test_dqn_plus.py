@@ -172,3 +172,30 @@ def test_early_end_off_lets_an_episode_run_past_a_summed_reward_below_minus_one(
             break
     assert term_on[0] and not info["success"][0] and on.ret[0] < -1   # ended by the rule
     assert not term_off[0] and off.ret[0] < -1                          # not without it
+
+
+@pytest.mark.parametrize("warmup, random_frames", [("random", 64), ("policy", 0)])
+def test_warmup_policy_collects_the_first_frames_with_the_policy_not_uniform_actions(warmup, random_frames, monkeypatch,
+                                                                                    tmp_path):
+    """algo.warmup=policy (a pre-trained start): the collector gets no frames of uniform random actions."""
+    import uwrl.train.offpolicy as offpolicy
+    from uwrl.train.run import Run
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def collector(cfg, env, policy, total, frames, init_random_frames=0, **kw):
+        seen["random"], seen["policy"] = init_random_frames, policy
+        raise Stop
+
+    monkeypatch.setattr(offpolicy, "make_collector", collector)
+    cfg = compose_cfg(["exp=arm_dqn_a_state", "threads=1", "logger.progress=false", "algo.learning_starts=64",
+                       f"algo.warmup={warmup}", "algo.buffer_size=100"])
+    trainer = offpolicy.OffPolicyTrainer(cfg, Run(tmp_path, cfg), None)
+    trainer.setup()
+    with pytest.raises(Stop):
+        next(trainer.collect())
+    trainer.run.close()
+    assert seen["random"] == random_frames and seen["policy"] is trainer.algo.policy

@@ -3,9 +3,9 @@
 # inverse-depth network) starting from the newest finished obstacle_distill_depth run
 # (algo.init_from), whose single 256-wide head becomes the advantage stream of a dueling head
 # (value output 0: the student's greedy actions at the start). Method choices:
-#   - after the trainer's 1 000 frames of random actions (algo.learning_starts: collisions and
-#     detours the student never shows, so Q learns what the other actions cost) the student drives
-#     at a constant epsilon 0.05, so the replay holds the states it visits;
+#   - the student drives from the first frame (algo.warmup=policy: no uniform random actions
+#     before the first update, which would fill the replay with states and crashes the student
+#     never meets) at a constant epsilon 0.05, so the replay holds the states it visits;
 #   - lr 3e-5 (the student learned at 1e-3; the seed's D3QN from scratch at 1e-5): small steps,
 #     so the first TD targets, whose scale is the return (~6) and not the student's logits, do not
 #     wipe out the features before the value stream has taken up the level;
@@ -36,7 +36,8 @@ algo:
   batch_size: 32
   buffer_size: 10000
   replay: compact
-  learning_starts: 1000    # frames of random actions before the first update
+  learning_starts: 1000    # frames the student collects before the first update
+  warmup: policy
   updates_per_frame: 0.25
   target_update: hard
   target_update_every: 250

@@ -37,7 +37,8 @@ class DQNConfig:
     batch_size: int = 32
     buffer_size: int = 100_000
     replay: str = "tensordict"            # tensordict (TorchRL's) | compact (each frame once, depth as uint16 mm)
-    learning_starts: int = 5_000          # frames of random actions before learning
+    learning_starts: int = 5_000          # frames collected before learning
+    warmup: str = "random"                # who collects them: random (uniform actions) | policy (with its epsilon: a pre-trained start)
     updates_per_frame: float = 0.25       # gradient steps per environment frame (SB3 train_freq 4 = 0.25)
     target_update: str = "hard"           # hard | soft
     target_update_every: int = 2_000      # gradient steps between hard copies
@@ -66,6 +67,7 @@ class DQNConfig:
         require(isinstance(self.n_step, int) and self.n_step >= 1, f"algo.n_step must be an integer >= 1 (got {self.n_step})")
         require(self.n_step == 1 or self.replay == "tensordict",
                 f"algo.n_step={self.n_step} needs algo.replay=tensordict (the compact buffer stores one-step transitions)")
+        require(self.warmup in ("random", "policy"), f"algo.warmup must be random or policy (got {self.warmup})")
         require(self.augment in ("none", "shift"), f"algo.augment must be none or shift (got {self.augment})")
         require(self.shift_pad >= 1, f"algo.shift_pad must be >= 1 px (got {self.shift_pad})")
 

@@ -11,8 +11,9 @@ from uwrl.train.run import Run
 
 
 class OffPolicyTrainer(FrameTrainer):
-    """Collector batches (random actions for ``algo.learning_starts`` frames) into the replay
-    buffer; ``algo.updates_per_frame`` gradient steps per frame collected."""
+    """Collector batches (random actions for ``algo.learning_starts`` frames, or the policy's own
+    with ``algo.warmup=policy``) into the replay buffer; ``algo.updates_per_frame`` gradient steps
+    per frame collected."""
 
     def setup(self) -> None:
         super().setup()
@@ -26,8 +27,9 @@ class OffPolicyTrainer(FrameTrainer):
         devices = getattr(self.algo, "collector_kwargs", {})     # a policy off the CPU: where it acts
         if devices and T.collector != "local":
             raise ValueError(f"device={self.cfg.device} acts in this process only (fix: trainer.collector=local, or device=cpu)")
+        random_frames = max(0, A.learning_starts - self.frames) if getattr(A, "warmup", "random") == "random" else 0
         self.collector = make_collector(self.cfg, self.env, self.algo.policy, remaining, self.frames,
-                                        init_random_frames=max(0, A.learning_starts - self.frames), **devices)
+                                        init_random_frames=random_frames, **devices)
         for batch in self.collector:
             self.frames += batch.numel()
             self.track(batch, self.frames)
