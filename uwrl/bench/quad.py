@@ -4,7 +4,7 @@
   the textured forest: no camera; ``quad_waypoint`` 128x96 RGB + depth; ``quad_obstacle`` 64x48 depth
   (the 128x96 render min-pooled); each camera row against the bare ``getCameraImage`` of the same
   size, renderer, flags, light, projection, scene and client, interleaved with the env's steps at
-  the pose the env has just rendered (as the underwater rows, ``uwrl.bench.suites._camera_rates``).
+  the pose the env has just rendered (``uwrl.bench.suites._camera_rates``, as the underwater rows).
   A waypoint step flies 12 control steps (48 Hz control, 4 Hz policy) before its render, so it is
   also timed at ``task.policy_hz=48``: one render per control step, the underwater rows' measure;
 * 1 and 2 such envs in parallel spawned processes (128x96 RGB + depth);
@@ -17,13 +17,12 @@
 Episode resets (each builds a new forest) are timed apart and left out of the step rates."""
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 
 import numpy as np
 
-from uwrl.bench.suites import _threads, _timed, bench_core, closed_loop_rate
+from uwrl.bench.suites import _camera_rates, _parallel_rate, _threads, _timed, bench_core, closed_loop_rate
 
 SCENE = ("+sim.scene.texture=true",)       # the closed-loop task's textured forest (conf/shared/quad_forest_closed_loop.yaml)
 # (experiment, pipeline, needs a depth net, needs a WPNet)
@@ -72,35 +71,6 @@ def _env_rate(core, rng, min_s: float) -> tuple[float, int]:
     return n / (time.perf_counter() - t0 - t_reset), n
 
 
-def _camera_rates(core, rng, min_s: float) -> tuple[float, float, int]:
-    """(env steps/s, bare getCameraImage calls/s, steps) interleaved in one loop, as in
-    ``uwrl.bench.suites._camera_rates``: after each env step the bare call at the pose just rendered,
-    its view matrix built outside the timer."""
-    import pybullet as p
-
-    cam, sim = core.camera, core.sims[0]
-    flags = 0 if cam.cfg.segmentation else p.ER_NO_SEGMENTATION_MASK
-    step = _stepper(core, rng)
-
-    def bare() -> float:
-        view = cam.view_list(core.pos[0], core.quat[0])
-        t0 = time.perf_counter()
-        p.getCameraImage(cam.width, cam.height, view, cam._proj_list, lightDirection=cam._light,
-                         renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=sim.client)
-        return time.perf_counter() - t0
-
-    step()
-    bare()
-    n, t_env, t_bare, t_start = 0, 0.0, 0.0, time.perf_counter()
-    while time.perf_counter() - t_start < 2 * min_s or n < 5:
-        t0 = time.perf_counter()
-        t_reset = step()
-        t_env += time.perf_counter() - t0 - t_reset
-        t_bare += bare()
-        n += 1
-    return n / t_env, n / t_bare, n
-
-
 def _describe(core) -> str:
     d = core.describe()
     return (f"{d['airframe']}, physics {d['physics_hz']:g} Hz / control {d['control_hz']:g} Hz, policy "
@@ -123,7 +93,7 @@ def bench_quad_env(min_s: float = 3.0) -> list[dict]:
                               ("quad_waypoint", ("task.policy_hz=48",), "128x96 RGB + depth, policy 48 Hz"),
                               ("quad_obstacle", (), "64x48 depth (128x96 min-pooled)")):
         core = _quad_core(task, extra)
-        fps, bare, n = _camera_rates(core, rng, min_s)
+        fps, bare, n = _camera_rates(core, rng, min_s, _stepper(core, rng))
         setting = _describe(core)
         rows.append({"bench": f"bare getCameraImage {core.camera.width}x{core.camera.height}",
                      "steps_per_s": bare,
@@ -153,26 +123,8 @@ def _worker(args):
     return n, wall - t_reset, t0, _threads(), (time.process_time() - c0) / n
 
 
-def _parallel(procs: int, min_s: float) -> dict:
-    import multiprocessing as mp
-
-    ctx = mp.get_context("spawn")
-    keep = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-    os.environ.update({k: "1" for k in keep})     # inherited by the spawned workers before they import numpy
-    try:
-        with ctx.Manager() as manager, ctx.Pool(procs) as pool:
-            barrier = manager.Barrier(procs)
-            out = pool.map(_worker, [(barrier, min_s, i) for i in range(procs)])
-    finally:
-        for k, v in keep.items():
-            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
-    starts = [o[2] for o in out]
-    return {"steps_per_s": sum(n / t for n, t, *_ in out), "threads": max(o[3] for o in out),
-            "start_skew_s": max(starts) - min(starts), "cpu_ms_per_step": [round(1e3 * o[4], 2) for o in out]}
-
-
 def bench_quad_parallel(min_s: float = 4.0) -> list[dict]:
-    one, two = _parallel(1, min_s), _parallel(2, min_s)
+    one, two = _parallel_rate(1, min_s, _worker), _parallel_rate(2, min_s, _worker)
     setting = "quad_waypoint, 128x96 RGB + depth, textured forest; spawned processes, OMP/OpenBLAS/MKL threads 1"
     return [{"bench": "quad env, 1 process", **one, "settings": setting},
             {"bench": "quad env, 2 processes", **two, "scaling_to_1": two["steps_per_s"] / one["steps_per_s"],

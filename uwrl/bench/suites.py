@@ -185,19 +185,20 @@ def _obstacle_stepper(core, rng):
     return step
 
 
-def _camera_rates(core, rng, min_s: float) -> tuple[float, float, int]:
+def _camera_rates(core, rng, min_s: float, step=None) -> tuple[float, float, int]:
     """(env steps/s, bare getCameraImage calls/s, steps) measured interleaved in one loop: each env
     step (physics, controller, collision check, render, water model, observation, any reset) is
     followed by the bare PyBullet call -- the same size, renderer, flags, light, projection, scene
     and client as the env's camera -- at the pose the env has just rendered, view matrix built
     outside the timer. So both rates see the same poses (the cost of a TinyRenderer frame depends
     on what is in view: ~10 % between the start pose and the poses visited) and the same machine
-    load."""
+    load. ``step``: the env step to time instead of the obstacle env's (it may return seconds spent
+    in it that are not to be counted, e.g. building a new scene on a reset)."""
     import pybullet as p
 
     cam = core.camera
     flags = 0 if cam.cfg.segmentation else p.ER_NO_SEGMENTATION_MASK
-    step = _obstacle_stepper(core, rng)
+    step = step or _obstacle_stepper(core, rng)
 
     def bare() -> float:
         view = cam.view_list(core.pos[0], core.quat[0])
@@ -211,8 +212,8 @@ def _camera_rates(core, rng, min_s: float) -> tuple[float, float, int]:
     n, t_env, t_bare, t_start = 0, 0.0, 0.0, time.perf_counter()
     while time.perf_counter() - t_start < 2 * min_s or n < 5:
         t0 = time.perf_counter()
-        step()
-        t_env += time.perf_counter() - t0
+        left_out = step() or 0.0
+        t_env += time.perf_counter() - t0 - left_out
         t_bare += bare()
         n += 1
     return n / t_env, n / t_bare, n
@@ -240,7 +241,9 @@ def _obstacle_worker(args):
     return n, time.perf_counter() - t0, t0, _threads(), (time.process_time() - c0) / n
 
 
-def _parallel_rate(procs: int, min_s: float) -> dict:
+def _parallel_rate(procs: int, min_s: float, worker=_obstacle_worker) -> dict:
+    """``procs`` spawned processes each running ``worker((barrier, min_s, seed))`` -> (steps, seconds,
+    start, OS threads, CPU s a step), started together."""
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
@@ -249,7 +252,7 @@ def _parallel_rate(procs: int, min_s: float) -> dict:
     try:
         with ctx.Manager() as manager, ctx.Pool(procs) as pool:
             barrier = manager.Barrier(procs)
-            out = pool.map(_obstacle_worker, [(barrier, min_s, i) for i in range(procs)])
+            out = pool.map(worker, [(barrier, min_s, i) for i in range(procs)])
     finally:
         for k, v in keep.items():
             os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
