@@ -141,6 +141,16 @@ def bench_quad_model(seconds: float = 2.0) -> list[dict]:
                          "1 process, ratio to 1 drone"} for n, v in rates.items()]
 
 
+# the experiments that train the loop's two networks: their perception model names them
+DEPTH_EXP, WPNET_EXP = "quad_depth", "quad_wpnet_rgbd"
+
+
+def _model_names() -> tuple[str, str]:
+    from uwrl.config import compose_config
+
+    return tuple(compose_config([f"exp={e}"]).perception.name for e in (DEPTH_EXP, WPNET_EXP))
+
+
 def _untrained(tmp: str) -> tuple[str, str]:
     """Seed-0 depth net and WPNet checkpoints at the quadrotor camera's 128x96 (rates only)."""
     import torch
@@ -149,22 +159,24 @@ def _untrained(tmp: str) -> tuple[str, str]:
     from uwrl.perception.models import MODELS
 
     torch.manual_seed(0)
-    depth = MODELS["supervised_depth"]
-    d = save_checkpoint(f"{tmp}/supervised_depth.pt", depth(depth.settings_cls(height=96, width=128, max_depth=20.0)),
+    depth_name, wpnet_name = _model_names()
+    depth = MODELS[depth_name]
+    d = save_checkpoint(f"{tmp}/{depth_name}.pt", depth(depth.settings_cls(height=96, width=128, max_depth=20.0)),
                        scale_factor=1.0)
-    wp = MODELS["wpnet"]
-    w = save_checkpoint(f"{tmp}/wpnet.pt", wp(wp.settings_cls(height=96, width=128)))
+    wp = MODELS[wpnet_name]
+    w = save_checkpoint(f"{tmp}/{wpnet_name}.pt", wp(wp.settings_cls(height=96, width=128)))
     return str(d), str(w)
 
 
 def _checkpoints(tmp: str) -> dict:
-    """{"depth": (path, trained), "wpnet": (path, trained)}: the newest trained ones, else seed-0 weights."""
+    """{"depth": (path, trained), "waypoints": (path, trained)}: the newest trained ones, else seed-0 weights."""
     from uwrl.perception.checkpoint import latest_checkpoint
 
     d0, w0 = _untrained(tmp)
-    d = latest_checkpoint("supervised_depth", experiment="quad_depth")
-    w = latest_checkpoint("wpnet", experiment="quad_wpnet_rgbd")
-    return {"depth": (str(d), True) if d else (d0, False), "wpnet": (str(w), True) if w else (w0, False)}
+    depth_name, wpnet_name = _model_names()
+    d = latest_checkpoint(depth_name, experiment=DEPTH_EXP)
+    w = latest_checkpoint(wpnet_name, experiment=WPNET_EXP)
+    return {"depth": (str(d), True) if d else (d0, False), "waypoints": (str(w), True) if w else (w0, False)}
 
 
 def bench_quad_closed_loop(min_s: float = 5.0) -> list[dict]:
@@ -179,10 +191,10 @@ def bench_quad_closed_loop(min_s: float = 5.0) -> list[dict]:
         ck = _checkpoints(tmp)
         for exp, pipeline, depth, wpnet in CLOSED_LOOP:
             over = ([f"perception.checkpoint={ck['depth'][0]}"] if depth else []) + \
-                   ([f"algo.checkpoint={ck['wpnet'][0]}"] if wpnet else [])
+                   ([f"algo.checkpoint={ck['waypoints'][0]}"] if wpnet else [])
             r = closed_loop_rate(compose_config([f"exp={exp}", *over]), min_s)
             used = [f"{k} {'trained: ' + ck[k][0] if ck[k][1] else 'untrained weights (speed only)'}"
-                    for k, on in (("depth", depth), ("wpnet", wpnet)) if on]
+                    for k, on in (("depth", depth), ("waypoints", wpnet)) if on]
             rows.append({"bench": f"closed loop {exp}", **{k: v for k, v in r.items() if k != "camera"},
                          "pipeline": pipeline, "networks": "; ".join(used) or "none",
                          "settings": f"1 drone, {r['camera']}, policy 4 Hz in sim time; torch threads "
@@ -201,8 +213,9 @@ def _inference(ck: dict, min_s: float) -> list[dict]:
     from uwrl.perception.checkpoint import load_checkpoint, model_from_checkpoint
     from uwrl.perception.observe import PerceptionObserver
 
-    depth = model_from_checkpoint(load_checkpoint(ck["depth"][0], expect="supervised_depth"))
-    wpnet = model_from_checkpoint(load_checkpoint(ck["wpnet"][0], expect="wpnet")).eval()
+    depth_name, wpnet_name = _model_names()
+    depth = model_from_checkpoint(load_checkpoint(ck["depth"][0], expect=depth_name))
+    wpnet = model_from_checkpoint(load_checkpoint(ck["waypoints"][0], expect=wpnet_name)).eval()
     rgb = torch.randint(0, 256, (1, 3, 96, 128), dtype=torch.uint8)
     rows = []
     for label, bf16 in (("fp32", False), ("bf16 autocast", True)):
@@ -217,7 +230,7 @@ def _inference(ck: dict, min_s: float) -> list[dict]:
         rows.append({"bench": f"RGB -> depth net -> WPNet inference ({label})", "steps_per_s": n / s,
                      "settings": f"batch 1, 128x96, torch threads {torch.get_num_threads()}; "
                                  f"depth net {'trained' if ck['depth'][1] else 'untrained'}, "
-                                 f"WPNet {'trained' if ck['wpnet'][1] else 'untrained'} (rate only)"})
+                                 f"WPNet {'trained' if ck['waypoints'][1] else 'untrained'} (rate only)"})
     return rows
 
 

@@ -84,7 +84,10 @@ def _missing(exp: str, sub: str, outputs: Path) -> str:
     if sub:
         run = latest_run(outputs, exp, "", split="test")
         target = f"RUN={run}" if run is not None else f"RUN=<a finished {exp} run: make train EXP={exp}>"
-        return f"no run: make eval {target} ARGS=\"--perception supervised_depth --checkpoint latest:quad_depth\""
+        from uwrl.config import compose_config
+
+        depth = compose_config(["exp=quad_depth"]).perception.name      # the depth net quad_depth trains
+        return f"no run: make eval {target} ARGS=\"--perception {depth} --checkpoint latest:quad_depth\""
     from uwrl.paths import CONF_DIR
 
     if not (CONF_DIR / "exp" / f"{exp}.yaml").is_file():
