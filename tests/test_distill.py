@@ -62,15 +62,16 @@ def _brute_force_steps(core, i, credit_rule: bool, max_depth=60):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("reward", ["potential", "sign"])
-def test_planner_is_optimal_and_its_plan_arrives_in_exactly_its_steps(reward):
-    # potential reward at a 100 m scale: its "summed reward < -1" rule cannot bind, the plan is a pure distance
-    core = _core(n=2, seed=11, reward=reward, reward_scale=100.0, min_start_distance=0.3)   # short: a small search
+@pytest.mark.parametrize("reward, early_end", [("potential", True), ("sign", True), ("sign", False)])
+def test_planner_is_optimal_and_its_plan_arrives_in_exactly_its_steps(reward, early_end):
+    # potential reward at a 100 m scale: its "summed reward < -1" rule cannot bind, the plan is a pure distance;
+    # the sign reward with task.early_end=false: no credit either (the rule is off)
+    core = _core(n=2, seed=11, reward=reward, reward_scale=100.0, min_start_distance=0.3, early_end=early_end)
     planner = ArmPlanner(PLAN)
     planner.attach_core(core)
     steps, _ = planner.plan()
     for i in range(2):
-        assert steps[i] == _brute_force_steps(core, i, credit_rule=reward == "sign")
+        assert steps[i] == _brute_force_steps(core, i, credit_rule=reward == "sign" and early_end)
     arrived = np.full(2, -1)
     for t in range(int(steps.max())):
         _, optimal = planner.plan()

@@ -226,8 +226,9 @@ class ArmPlanner:
         if not hasattr(core, "q") or not hasattr(core, "target"):
             raise ValueError("algo=arm_planner plans on the arm task's joint angles (fix: task=arm_reach)")
         self.core = core
-        # the seed's sign reward ends an episode once its sum drops below -1: plan within that credit
-        self.credit_rule = core.s.reward == "sign"
+        # the seed's sign reward ends an episode once its sum drops below -1 (task.early_end): plan
+        # within that credit; with the rule off every lattice path is open
+        self.credit_rule = core.s.reward == "sign" and bool(core.s.early_end)
         levels = int(self.cfg.credit_levels) if self.credit_rule else 1
         self.lattice = JointLattice(core.n, core.g, core.s.dtheta, core.s.success_radius, levels, self.cfg.rounds,
                                     self.cfg.replan_distance)
