@@ -79,20 +79,20 @@ def test_torch_backend_writes_into_out_and_chunks_change_nothing():
 def test_torch_backend_on_cuda_matches_the_numpy_reference(kind):
     cam = Camera(CameraConfig(width=96, height=40))
     geoms, pos, quat = _scenes_and_poses(kind)
-    rr = RaycastRenderer(cam, backend="auto", device="cuda")
+    rr = RaycastRenderer(cam, backend="torch", device="cuda")
     assert rr.backend == "torch" and rr._torch.device.type == "cuda"
     _assert_matches_reference(rr.render(geoms, pos, quat), RaycastRenderer(cam, backend="numpy").render(geoms, pos, quat), cam)
 
 
-def test_auto_follows_the_device_and_cuda_without_a_gpu_is_a_one_line_error():
+def test_auto_stays_on_numba_on_every_device_and_cuda_without_a_gpu_is_a_one_line_error():
     assert resolve_backend("auto", "cpu") == "numba" and resolve_backend("torch", "cpu") == "torch"
     assert resolve_backend("numba", "cuda") == "numba"                # an explicit CPU backend stays
+    assert resolve_backend("auto", "auto") == "numba"                 # per-camera calls: numba's
     if torch.cuda.is_available():
-        assert resolve_backend("auto", "cuda") == "torch" and resolve_backend("auto", "auto") == "torch"
+        assert resolve_backend("auto", "cuda") == "numba" and resolve_backend("torch", "cuda") == "torch"
     else:
-        assert resolve_backend("auto", "auto") == "numba"
         with pytest.raises(ValueError, match=r"^raycast: device=cuda, but this torch .* sees no CUDA GPU \(fix: device=cpu"):
-            resolve_backend("auto", "cuda")
+            resolve_backend("torch", "cuda")
         with pytest.raises(ValueError, match=r"^raycast: device=cuda:0, .*sees no CUDA GPU"):
             RaycastRenderer(Camera(CameraConfig(width=8, height=4)), backend="torch", device="cuda:0")
     with pytest.raises(ValueError, match=r"raycast_device must be auto, cpu, cuda or cuda:N .*fix: sim.raycast_device=cpu"):

@@ -1,7 +1,7 @@
 """Where the networks run: the root config's ``device`` (auto | cpu | cuda | cuda:N). Envs and
 replay buffers stay on the CPU; an algorithm that declares ``device=True`` in its registry entry
 moves its networks and each sampled batch to the device. The raycast renderer renders there too
-(``sim.raycast_device``, the run's device: ``sim.raycast_backend=auto`` takes torch on cuda)."""
+with ``sim.raycast_backend=torch`` (``sim.raycast_device``, the run's device by default)."""
 from __future__ import annotations
 
 import re

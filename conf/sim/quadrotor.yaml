@@ -10,7 +10,7 @@ control_hz: 48.0
 # (uwrl/sim/raycast.py: depth, range and ids in closed form from the forest/corridor shapes, no RGB).
 renderer: pybullet
 # raycast's backend: numba (compiled kernel, the same images bit for bit), numpy, torch (on raycast_device),
-# or auto (torch when raycast_device resolves to cuda, else numba if installed)
+# or auto (numba if installed, else numpy; torch, per frame slower than numba, only by name)
 raycast_backend: auto
 # where the torch backend renders: the run's device (auto | cpu | cuda | cuda:N)
 raycast_device: ${oc.select:device,cpu}

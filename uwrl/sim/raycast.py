@@ -30,8 +30,10 @@ pixel arrays are (rows, columns or pairs) so that per-pair factors broadcast alo
 Backends (``backend``, ``sim.raycast_backend``): ``numba`` (:mod:`uwrl.sim.raycast_kernel`: these steps
 compiled, column by column, the same images bit for bit), ``numpy`` (the reference, below), ``torch``
 (:mod:`uwrl.sim.raycast_torch`: dense culling and per-pixel tracing on ``device``, a GPU's layout; the
-same surfaces to float32 rounding) and ``auto`` (torch when ``device`` resolves to cuda, else numba when
-it imports). Rates against getCameraImage: ``make bench ARGS=--raycast-only``.
+same surfaces to float32 rounding) and ``auto`` (numba when it imports, else numpy, on every device: the
+envs render one camera per call, where torch's ~900 small operations per frame cost ~12 ms on a CPU
+thread against numba's ~0.4 ms, and a GPU launches them no faster; torch pays for batched calls, so it
+is asked for by name). Rates against getCameraImage: ``make bench ARGS=--raycast-only``.
 A camera inside an obstacle, a rock sphere or the seafloor box (below the floor) sees that solid
 everywhere: depth = near, hit True, segmentation = its body id (a defined output, tested).
 """
@@ -80,13 +82,14 @@ def pybullet_body_ids(scene: Scene) -> dict[int, list[int]]:
 
 
 def resolve_backend(backend: str, device: str = "cpu") -> str:
-    """``auto`` -> ``torch`` when ``device`` (auto | cpu | cuda | cuda:N, the run's) resolves to cuda, else
-    ``numba`` when it imports, else ``numpy``; an unknown name, a missing numba or a cuda device without a GPU
-    is a one-line error."""
+    """``auto`` -> ``numba`` when it imports, else ``numpy`` (see the module docstring: not torch, whatever
+    ``device`` is); ``torch`` renders on ``device`` (auto | cpu | cuda | cuda:N, the run's). An unknown name,
+    a missing numba or a cuda device without a GPU is a one-line error."""
     if backend not in BACKENDS:
         raise ValueError(f"raycast: backend must be one of {', '.join(BACKENDS)} (got {backend!r}) "
                          f"(fix: sim.raycast_backend=auto)")
-    if backend == "torch" or (backend == "auto" and device != "cpu" and resolve_torch_device(device).type == "cuda"):
+    if backend == "torch":
+        resolve_torch_device(device)
         return "torch"
     if backend == "numpy":
         return backend

@@ -114,7 +114,7 @@ class UnderwaterConfig:
     contact_tolerance: float = 0.005                     # m, a contact closer than this is a collision
     seed: int = 0                                        # scene seed of the first reset (use uwrl.splits)
     renderer: str = "pybullet"                           # pybullet (TinyRenderer) | raycast (depth, range, ids only)
-    raycast_backend: str = "auto"                        # raycast's: numba (compiled) | numpy | torch | auto (torch on cuda, else numba)
+    raycast_backend: str = "auto"                        # raycast's: numba (compiled) | numpy | torch | auto (numba, else numpy)
     raycast_device: str = "cpu"                          # where raycast's torch backend renders (conf: the run's device)
 
     def __post_init__(self) -> None:
