@@ -30,7 +30,8 @@ def test_quad_only_bench_writes_the_quad_rows(tmp_path, monkeypatch):
     loops = {r["bench"]: r for r in rows if r["bench"].startswith("closed loop ")}
     assert list(loops) == [f"closed loop {e}" for e, *_ in quad.CLOSED_LOOP]
     assert loops["closed loop quad_straight"]["networks"] == "none"
-    assert loops["closed loop quad_waypoint"]["networks"].count("depth") == 1 and "wpnet" in loops["closed loop quad_waypoint"]["networks"]
+    assert [n.split()[0] for n in loops["closed loop quad_waypoint"]["networks"].split("; ")] == ["depth", "waypoints"]
+    assert [n.split()[0] for n in loops["closed loop quad_waypoint_gtdepth"]["networks"].split("; ")] == ["waypoints"]
     assert [n for n in names if "inference" in n] == ["RGB -> depth net -> WPNet inference (fp32)",
                                                        "RGB -> depth net -> WPNet inference (bf16 autocast)"]
     assert not any(n.startswith(("arm env", "obstacle env", "AUV", "DQN", "raycast")) for n in names)
