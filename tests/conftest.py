@@ -45,6 +45,8 @@ def tiny_perception_checkpoint(name: str, directory) -> str:
     if cls.camera_keys:
         kw["camera"] = {"fx_over_width": 0.6, "baseline": 0.12}
     return str(save_checkpoint(f"{directory}/{name}.pt", cls(settings), **kw))
+
+
 def tiny_init_source(text: str, directory, tiny: list[str]) -> str:
     """``algo.init_from``'s source as a finished run at the tiny budget's sizes: ``latest:<exp>``'s
     algorithm built, untrained, and saved as make train leaves a run (tests only: the experiments
