@@ -550,23 +550,12 @@ class QuadrotorConfig:
     raycast_device: str = "cpu"                          # where raycast's torch backend renders (conf: the run's device)
 
     def __post_init__(self) -> None:
-        from .raycast import BACKENDS, RENDERERS
+        from .raycast import check_renderer_settings
 
         check_rates(self.physics_hz, self.control_hz)
         if self.contact_tolerance < 0:
             raise ValueError("quadrotor: contact_tolerance must be >= 0 m (fix: e.g. 0.005)")
-        if self.renderer not in RENDERERS:
-            raise ValueError(f"quadrotor: renderer must be one of {', '.join(RENDERERS)} (got {self.renderer!r}) "
-                             f"(fix: sim.renderer=pybullet)")
-        if self.raycast_backend not in BACKENDS:
-            raise ValueError(f"quadrotor: raycast_backend must be one of {', '.join(BACKENDS)} "
-                             f"(got {self.raycast_backend!r}) (fix: sim.raycast_backend=auto)")
-        if self.renderer == "raycast" and self.raycast_device != "cpu":
-            from uwrl.device import is_device_name
-
-            if not is_device_name(self.raycast_device):
-                raise ValueError(f"quadrotor: raycast_device must be auto, cpu, cuda or cuda:N (got {self.raycast_device!r}) "
-                                 f"(fix: sim.raycast_device=cpu)")
+        check_renderer_settings("quadrotor", self.renderer, self.raycast_backend, self.raycast_device)
 
     @classmethod
     def from_mapping(cls, m: Any) -> "QuadrotorConfig":

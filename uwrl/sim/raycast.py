@@ -103,6 +103,23 @@ def resolve_backend(backend: str, device: str = "cpu") -> str:
     return "numba"
 
 
+def check_renderer_settings(sim: str, renderer: str, backend: str, device: str) -> None:
+    """A sim config's ``renderer``, ``raycast_backend`` and ``raycast_device`` (one-line errors naming
+    ``sim``); the device is checked only where raycast renders off the CPU."""
+    if renderer not in RENDERERS:
+        raise ValueError(f"{sim}: renderer must be one of {', '.join(RENDERERS)} (got {renderer!r}) "
+                         f"(fix: sim.renderer=pybullet)")
+    if backend not in BACKENDS:
+        raise ValueError(f"{sim}: raycast_backend must be one of {', '.join(BACKENDS)} "
+                         f"(got {backend!r}) (fix: sim.raycast_backend=auto)")
+    if renderer == "raycast" and device != "cpu":
+        from uwrl.device import is_device_name
+
+        if not is_device_name(device):
+            raise ValueError(f"{sim}: raycast_device must be auto, cpu, cuda or cuda:N (got {device!r}) "
+                             f"(fix: sim.raycast_device=cpu)")
+
+
 def resolve_torch_device(device: str):
     """The torch device of ``device`` (:func:`uwrl.device.resolve_device`; its one-line errors, prefixed)."""
     from uwrl.device import resolve_device

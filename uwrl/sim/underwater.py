@@ -46,7 +46,7 @@ from .current import CurrentModel
 from .frames import euler_to_quat, quat_ned_to_pybullet, quat_to_euler, quat_to_rotmat, rotmat_to_quat
 from .hydrodynamics import FossenModel, check_rates
 from .optics import CHANNELS, OpticsConfig, UnderwaterImager, WaterType, load_water, to_uint8, transmission, underwater
-from .raycast import BACKENDS, RENDERERS, RaycastGeometry, RaycastRenderer
+from .raycast import RaycastGeometry, RaycastRenderer, check_renderer_settings
 from .scenes import Scene, SceneConfig, build_in_pybullet, generate_scene
 from .vehicles import VehicleParams, load_vehicle
 
@@ -119,18 +119,7 @@ class UnderwaterConfig:
 
     def __post_init__(self) -> None:
         check_rates(self.physics_hz, self.control_hz)
-        if self.renderer not in RENDERERS:
-            raise ValueError(f"underwater: renderer must be one of {', '.join(RENDERERS)} (got {self.renderer!r}) "
-                             f"(fix: sim.renderer=pybullet)")
-        if self.raycast_backend not in BACKENDS:
-            raise ValueError(f"underwater: raycast_backend must be one of {', '.join(BACKENDS)} "
-                             f"(got {self.raycast_backend!r}) (fix: sim.raycast_backend=auto)")
-        if self.renderer == "raycast" and self.raycast_device != "cpu":
-            from uwrl.device import is_device_name
-
-            if not is_device_name(self.raycast_device):
-                raise ValueError(f"underwater: raycast_device must be auto, cpu, cuda or cuda:N (got {self.raycast_device!r}) "
-                                 f"(fix: sim.raycast_device=cpu)")
+        check_renderer_settings("underwater", self.renderer, self.raycast_backend, self.raycast_device)
         self.scene = SceneConfig.from_mapping(self.scene)
         self.camera = CameraConfig.from_mapping(self.camera)
         self.optics = OpticsConfig.from_mapping(self.optics)
