@@ -16,7 +16,7 @@ TINY = ["trainer.total_frames=256", "trainer.num_envs=4", "trainer.frames_per_ba
 # tests/test_train.py trains the bf16 + channels-last path once)
 TINY_ALGO = {"dqn": ["algo.learning_starts=64", "algo.buffer_size=1000", "algo.bf16=false", "algo.channels_last=false"], "ppo": ["algo.minibatch_size=16"],
              "a2c": [], "policy_search": [], "random": [], "constant": [], "perception": [],
-             "transmission_escape": [], "obstacle_planner": [], "arm_planner": [], "quad_expert": [], "wpnet": [],
+             "transmission_escape": [], "obstacle_planner": [], "arm_planner": [], "quad_expert": [], "quad_depth_planner": [], "wpnet": [],
              "dagger": ["algo.learning_starts=32", "algo.buffer_size=1000", "algo.beta_frames=128",
                         "trainer.eval_every_frames=64"]}
 # a DAgger student's expert, by its name: one sweep round of the arm's credit field; the obstacle
