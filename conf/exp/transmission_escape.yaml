@@ -16,8 +16,13 @@ perception:
   observe:
     in_key: rgb
     out_key: transmission
-    bf16: true              # bfloat16 + channels-last: 119 against 21 frames/s fp32 (make bench, 416x128)
+    # float32, channels-last, one image a pass. The trained CNN per 416x128 frame, one thread, on the
+    # 2-core AMD EPYC without AVX-512 (2026-12-18): 22.8 ms so, 44.6 ms at 8 images a pass, 229 ms in
+    # bfloat16 at 8 a pass (no bf16 units: emulated). bf16 + channels-last gave 119 against 21 frames/s
+    # fp32 on the CPU of an earlier development machine.
+    bf16: false
     channels_last: true
+    batch: 1
 algo:
   # chosen on 12 validation episodes (make sweep ... algo.kp_yaw=1,2,4): distance made good 9.42 /
   # 8.31 / 9.93 m, collision rate 0.67 / 0.83 / 0.75; the other gains at their defaults
