@@ -176,3 +176,26 @@ def test_make_eval_of_a_ppo_run_reports_the_scenarios(train_tiny):
     assert m["eval/final_distance"] == pytest.approx(final["eval/final_distance"])   # same checkpoint, seeds
     assert m["scenario/seed_test/final_distance"] == pytest.approx(final["scenario/seed_test/final_distance"])
     assert (d / "eval" / "table.md").read_text().count("scenario/seed_test_current/") > 3
+
+
+def test_ppo_on_a_depth_image_and_state_reads_both_and_its_actions_follow_the_image():
+    """quad_ppo_depth's actor: algo.network's torso on the depth image joined with the state; the GAE
+    pass over an [envs, time] batch runs; the mean action changes when only the image changes."""
+    cfg = _cfg("quad_ppo_depth", ["sim.scene.length=6"])
+    env = make_env(cfg, 2, seed=0)
+    algo = make_algo(cfg, env)
+    assert algo.in_keys == ["depth", "state"]
+    with torch.no_grad():
+        td = env.rollout(4, algo.policy, break_when_any_done=False)      # [envs, time], as the collector gives
+        algo.gae(td)
+    assert td["advantage"].shape == (2, 4, 1) and torch.isfinite(td["advantage"]).all()
+    obs = {k: td[k][:, 0] for k in ("depth", "state")}
+    a, _ = algo.act_mean(obs)
+    assert a.shape == (2, 3) and a.abs().max() <= 1.0
+    near = dict(obs, depth=torch.full_like(obs["depth"], 0.5))             # a wall 0.5 m ahead everywhere
+    far = dict(obs, depth=torch.full_like(obs["depth"], 20.0))
+    for net in (algo.actor, algo.value):                                  # untrained: make the output depend on inputs
+        for m in net.modules():
+            if isinstance(m, torch.nn.Linear):
+                torch.nn.init.normal_(m.weight, std=0.3)
+    assert not torch.allclose(algo.act_mean(near)[0], algo.act_mean(far)[0])

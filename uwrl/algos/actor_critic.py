@@ -9,6 +9,8 @@ A2C (the seed-004 algorithm, SB3's defaults: short rollouts, one pass, RMSprop) 
 """
 from __future__ import annotations
 
+import gymnasium as gym
+import numpy as np
 import torch
 from tensordict.nn import AddStateIndependentNormalScale, NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
@@ -17,7 +19,7 @@ from torchrl.objectives import A2CLoss, ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from uwrl.algos.networks import gradient_step
-from uwrl.registry import ALGOS
+from uwrl.registry import ALGOS, NETWORKS
 from uwrl.checks import require
 from dataclasses import dataclass, field
 
@@ -26,6 +28,8 @@ from dataclasses import dataclass, field
 class ActorCriticConfig:
     """PPO's defaults (CleanRL/SB3 continuous-control values); A2C's below."""
     hidden: list[int] = field(default_factory=lambda: [64, 64])
+    network: str = "nature_cnn"           # the torso of an image observation (a Dict observation's obs_key image,
+                                          # its 1-D entries joined after the torso); vectors use the MLP alone
     activation: str = "tanh"              # tanh | relu | elu
     state_independent_std: bool = True    # one learned log-std per action (else predicted by the net)
     distribution: str = "tanh_normal"     # tanh_normal (squashed into the bounds) | normal (SB3's: sample clipped for the env)
@@ -70,6 +74,33 @@ class A2CConfig(ActorCriticConfig):
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 
 
+class ImageStateNet(nn.Module):
+    """An actor's or critic's body on a Dict observation: ``torso(image)`` (uint8 scaled to [0, 1], a
+    float image by ``scale``, 1 / its upper bound) joined with the observation's state vectors, then
+    the MLP."""
+
+    def __init__(self, torso: nn.Module, scale: float, n_state: int, out: int, hidden: list[int], act):
+        super().__init__()
+        self.torso, self.scale = torso, float(scale)
+        self.mlp = MLP(in_features=torso.out_dim + n_state, out_features=out, num_cells=hidden, activation_class=act)
+
+    def forward(self, image: torch.Tensor, *state: torch.Tensor) -> torch.Tensor:
+        lead = image.shape[:-3]                  # any leading dims ([envs, time] in GAE): the torso sees (N, C, H, W)
+        x = image.float() / 255.0 if image.dtype == torch.uint8 else image.float() * self.scale
+        f = self.torso(x.reshape(-1, *image.shape[-3:])).reshape(*lead, -1)
+        return self.mlp(torch.cat([f, *(v.float() for v in state)], -1))
+
+
+class _Then(nn.Sequential):
+    """nn.Sequential whose first module takes several inputs (its state-dict keys are Sequential's)."""
+
+    def forward(self, *inputs):
+        x = self[0](*inputs)
+        for m in self[1:]:
+            x = m(x)
+        return x
+
+
 class ActorCritic:
     """Policy, value network, GAE and optimiser; ``loss`` is set by the subclass."""
 
@@ -77,19 +108,17 @@ class ActorCritic:
     def __init__(self, cfg, env):
         self.cfg = cfg
         self.obs_key = obs_key = env.obs_key
-        obs_dim = int(env.observation_spec[obs_key].shape[-1])
         spec = env.action_spec[0] if env.batch_size else env.action_spec
         act_dim = int(spec.shape[-1])
         self.low, self.high = spec.space.low.clone(), spec.space.high.clone()
         act = ACTIVATIONS[cfg.activation]
         hidden = list(cfg.hidden)
+        body, self.in_keys = self._bodies(cfg, env, hidden, act)
         if cfg.state_independent_std:   # SB3's and the PPO papers' choice: one learned log-std per action
-            head = nn.Sequential(MLP(in_features=obs_dim, out_features=act_dim, num_cells=hidden, activation_class=act),
-                                 AddStateIndependentNormalScale(act_dim, init_value=cfg.init_log_std))
+            head = _Then(body(act_dim), AddStateIndependentNormalScale(act_dim, init_value=cfg.init_log_std))
         else:
-            head = nn.Sequential(MLP(in_features=obs_dim, out_features=2 * act_dim, num_cells=hidden, activation_class=act),
-                                 NormalParamExtractor())
-        params_module = TensorDictModule(head, in_keys=[obs_key], out_keys=["loc", "scale"])
+            head = _Then(body(2 * act_dim), NormalParamExtractor())
+        params_module = TensorDictModule(head, in_keys=self.in_keys, out_keys=["loc", "scale"])
         if cfg.distribution == "tanh_normal":
             self.actor = ProbabilisticActor(
                 params_module, in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
@@ -102,8 +131,7 @@ class ActorCritic:
             clip = TensorDictModule(lambda a: torch.maximum(torch.minimum(a, high), low),
                                     in_keys=["raw_action"], out_keys=["action"])
             self.policy, self.action_key = TensorDictSequential(self.actor, clip), "raw_action"
-        self.value = ValueOperator(MLP(in_features=obs_dim, out_features=1, num_cells=hidden, activation_class=act),
-                                   in_keys=[obs_key])
+        self.value = ValueOperator(body(1), in_keys=self.in_keys)
         self._init_weights()
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.value, average_gae=False)
         self.loss = self.make_loss()
@@ -112,6 +140,26 @@ class ActorCritic:
         self.optim = (torch.optim.RMSprop(params, lr=cfg.lr, alpha=0.99, eps=1e-5) if cfg.optimizer == "rmsprop"
                       else torch.optim.Adam(params, lr=cfg.lr, eps=1e-5))
         self.updates = 0
+
+    @staticmethod
+    def _bodies(cfg, env, hidden: list[int], act):
+        """(out_features -> a new actor or critic body, the observation keys it reads): the MLP on a
+        vector observation; on a Dict observation ``algo.network``'s torso on the ``obs_key`` image
+        and its 1-D entries (e.g. ``state``) joined after it."""
+        obs_key = env.obs_key
+        space = getattr(getattr(env, "core", None), "observation_space", None)
+        if not isinstance(space, gym.spaces.Dict):
+            obs_dim = int(env.observation_spec[obs_key].shape[-1])
+            return (lambda out: MLP(in_features=obs_dim, out_features=out, num_cells=hidden, activation_class=act)), [obs_key]
+        image = space.spaces[obs_key]
+        require(len(image.shape) == 3, f"algo.{cfg.name}: the observation's {obs_key} has shape {image.shape}, not an "
+                                       f"image (C, H, W) (fix: a task whose obs_key names its image)")
+        state = [k for k, sp in space.spaces.items() if k != obs_key and len(sp.shape) == 1]
+        n_state = sum(int(space.spaces[k].shape[0]) for k in state)
+        high = float(np.max(image.high)) if image.dtype != np.uint8 else 255.0
+        torso = NETWORKS.get(cfg.network)
+        return (lambda out: ImageStateNet(torso(tuple(image.shape)), 1.0 / high, n_state, out, hidden, act)), \
+            [obs_key, *state]
 
     def _init_weights(self) -> None:
         """Orthogonal init, small policy output (near-zero mean action at the start): CleanRL/SB3."""
@@ -154,7 +202,8 @@ class ActorCritic:
     def act_mean(self, obs: torch.Tensor) -> tuple[torch.Tensor, None]:
         """The mean action, no sampling: tanh(loc) mapped to the bounds (tanh_normal), or loc
         clipped to them (normal)."""
-        loc, _ = self.actor.module[0].module(obs.float())
+        inputs = [obs[k] for k in self.in_keys] if isinstance(obs, dict) else [obs.float()]
+        loc, _ = self.actor.module[0].module(*inputs)
         if self.cfg.distribution == "tanh_normal":
             return self.low + (torch.tanh(loc) + 1) * 0.5 * (self.high - self.low), None
         return torch.maximum(torch.minimum(loc, self.high), self.low), None

@@ -99,10 +99,11 @@ class ObstacleCNN(nn.Module):
     distillation of <= 30 min spends its time on."""
 
     layers = ((16, 5, 2, 2), (32, 3, 2, 1), (64, 3, 2, 1), (64, 3, 2, 1))    # (channels, kernel, stride, pad)
+    pool = 2
 
     def __init__(self, in_shape: tuple[int, ...]):
         super().__init__()
-        mods, c_in = [nn.AvgPool2d(2)], in_shape[0]
+        mods, c_in = [nn.AvgPool2d(self.pool)] if self.pool > 1 else [], in_shape[0]
         for c_out, k, s, p in self.layers:
             mods += [nn.Conv2d(c_in, c_out, k, s, p), nn.ReLU()]
             c_in = c_out
@@ -129,7 +130,18 @@ class ObstacleCNNInverseDepth(ObstacleCNN):
         return self.knee / (x.clamp_min(0.0) + self.knee)
 
 
+class QuadDepthCNN(ObstacleCNNInverseDepth):
+    """The inverse-depth CNN for the quadrotor obstacle task's 64x48 depth (far plane 20 m, so the
+    knee of 1 m is 1/20): no pooling (a 0.3 m trunk at 5 m spans ~2 columns), conv 5x5/2 x16, 3x3/2
+    x32, 3x3/2 x64 -> 64 x 6 x 8 features, where left, centre and right stay apart."""
+
+    layers = ((16, 5, 2, 2), (32, 3, 2, 1), (64, 3, 2, 1))
+    pool = 1
+    knee = 1.0 / 20.0
+
+
 NETWORKS.register("obstacle_cnn")(ObstacleCNN)
+NETWORKS.register("quad_depth_cnn")(QuadDepthCNN)
 NETWORKS.register("obstacle_cnn_invdepth")(ObstacleCNNInverseDepth)
 NETWORKS.register("nature_cnn")(NatureCNN)
 NETWORKS.register("arm_cnn_s4")(ArmCNNStride4)
