@@ -24,7 +24,7 @@ def _run(root, exp, stamp, cfd, episodes=50, task=None, split="test", status="ok
     m = {"eval/collision_free_distance": cfd, "eval/collision_free_distance_std": 1.5,
          "eval/distance_made_good": cfd - 0.5, "eval/distance_made_good_std": 1.0, "eval/success_rate": 0.25,
          "eval/collision_rate": 0.75, "eval/mean_speed": 1.4, "eval/min_clearance": 0.05,
-         "eval/min_clearance_std": 0.02, "eval/control_hz": 12.0, "eval/split": split, "eval/episodes": episodes,
+         "eval/min_clearance_std": 0.02, "eval/reference_sq_error": 0.125, "eval/control_hz": 12.0, "eval/split": split, "eval/episodes": episodes,
          "task": task or TASK}
     if status != "unfinished":
         (d / sub / "metrics.json").write_text(json.dumps({**m, "frames": frames, "wall_s": wall_s}))
@@ -61,7 +61,7 @@ def test_the_quad_table_takes_each_experiments_newest_finished_test_run(tmp_path
     assert by["quad_waypoint_gtdepth", False]["missing"] == \
         "no run: make train EXP=quad_wpnet_rgbd, then make train EXP=quad_waypoint_gtdepth"
     md = to_markdown(t)
-    assert "| 25.0 ± 1.5 | 24.5 ± 1.0 | 0.25 | 0.75 | 1.40 | 0.050 ± 0.020 | 12.0 | 2.50 | – | 50 |" in md
+    assert "| 25.0 ± 1.5 | 24.5 ± 1.0 | 0.25 | 0.75 | 1.40 | 0.050 ± 0.020 | 0.125 | 12.0 | 2.50 | – | 50 |" in md
     assert "200 k frames, 50.0 min" in md and "cf2x, physics 240 Hz, control 48 Hz" in md
     # a planner row on the same episodes gives the other ratio; one on fewer episodes gives none
     _run(tmp_path, "quad_depth_planner", "2026-01-01_00-00-00", 20.0)

@@ -238,3 +238,32 @@ def test_a_scene_narrower_than_the_expert_corridor_is_refused():
                            seed=TEST)
     with pytest.raises(ValueError, match=r"min_gap=0.5 m is narrower than the expert's corridor 2 x inflation = 0.62 m"):
         QuadExpert(QuadExpertConfig(), core)
+
+
+def test_evaluation_scores_waypoints_against_the_expert_at_the_states_visited():
+    """trainer.reference: the expert scored against itself is 0 exactly; straight ahead is not, by the
+    squared gap between its 1.5 m-ahead waypoint and the expert's; and the kept episode's frames carry
+    the waypoint drawn where it projects (1.5 m ahead at the camera's height less its 4 cm mount)."""
+    from conftest import TINY_QUAD, compose_cfg
+    from uwrl.build import make_algo, make_env
+    from uwrl.train.evaluate import run_episodes
+
+    def evaluate(exp):
+        cfg = compose_cfg([f"exp={exp}", *TINY_QUAD, "trainer.reference=quad_expert", "threads=1"])
+        algo = make_algo(cfg, make_env(cfg, 1, seed=0))
+        return run_episodes(cfg, algo.act_greedy, 2, "val", keep=1)
+
+    expert, straight = evaluate("quad_expert"), evaluate("quad_straight")
+    assert expert["metrics"]["reference_sq_error"] == 0.0
+    m = straight["metrics"]
+    assert m["reference_sq_error"] > 0.01
+    assert m["reference_sq_error"] == pytest.approx(m["reference_sq_error_xyz"] + m["reference_sq_error_quaternion"])
+    ep = straight["episodes"][0]
+    drawn = [im for im in ep["images"] if any(k.endswith("/actions") for k in im)]
+    assert len(drawn) == len(ep["action"])
+    first = next(v for k, v in drawn[0].items() if k.endswith("/actions"))
+    frame = ep["frames"][0]
+    diff = np.abs(first.astype(int) - frame.astype(int)).sum(-1) > 0
+    rows, cols = np.nonzero(diff)
+    cx, cy, fx = 63.5, 47.5, 64.0                              # 128x96, hfov 90 deg
+    assert abs(np.median(cols) - cx) <= 2 and abs(np.median(rows) - (cy + fx * 0.0397 / 1.5)) <= 3

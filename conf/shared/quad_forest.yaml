@@ -7,7 +7,8 @@
 #   - forest 40 x 16 m, trunks r 0.15-0.4 m at 15 per 100 m^2, gaps >= 1.2 m (issue 16 §1);
 #   - start on the south edge, east +-5 m, heading +-30 deg, 1.5 m up; success = the north line 40 m
 #     ahead; the end on collision or escape; 40 s (issue 16 §3);
-#   - 50 test scenes (trainer=evaluate: the test split).
+#   - 50 test scenes (trainer=evaluate: the test split); at every state a row visits, its action is
+#     compared with the map expert's there (eval/reference_sq_error: m^2 + the quaternion's, seed 003's Eq. 5).
 defaults:
   - override /sim: quadrotor
 
@@ -32,3 +33,4 @@ task:
   collision_penalty: -10.0
 trainer:
   final_eval_episodes: 50
+  reference: quad_expert    # every row's action scored against the map expert's at the states it visits (issue 16 §3)

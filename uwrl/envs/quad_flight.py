@@ -358,6 +358,41 @@ class QuadFlightBatch:
         return {"depth": self._depth.copy(), "state": state.astype(np.float32)}
 
     @property
+    def action_parts(self) -> dict[str, slice] | None:
+        """The waypoint action's parts, scored apart against a reference (uwrl.train.evaluate)."""
+        return {"xyz": slice(0, 3), "quaternion": slice(3, 7)} if self.waypoint_mode else None
+
+    def draw_actions(self, i: int, frame: np.ndarray, action, reference=None) -> np.ndarray | None:
+        """Env i's camera frame (H, W, 3) uint8 with the waypoint of ``action`` drawn as a red x and the
+        reference's (e.g. the map expert's) as a green o where they lie in front of the camera; None in
+        the obstacle task (velocity commands have no point to draw)."""
+        if not self.waypoint_mode:
+            return None
+        import cv2
+
+        img = np.ascontiguousarray(frame, np.uint8).copy()
+        cam = self.sims[i].camera
+        p_cam, R = cam.pose(self.pos[i], self.quat[i])
+        c, s_ = math.cos(self.yaw[i]), math.sin(self.yaw[i])
+        size = max(4, img.shape[1] // 16)
+        for a, colour, marker in ((action, (255, 0, 0), cv2.MARKER_TILTED_CROSS), (reference, (0, 255, 0), None)):
+            if a is None:
+                continue
+            f, r, d = (float(v) for v in np.asarray(a)[:3])
+            x = R.T @ (self.pos[i] + np.array([c * f - s_ * r, s_ * f + c * r, d]) - p_cam)   # optical frame
+            if x[2] <= cam.near:
+                continue
+            u, v = cam.K[0, 0] * x[0] / x[2] + cam.K[0, 2], cam.K[1, 1] * x[1] / x[2] + cam.K[1, 2]
+            if not (0 <= u < img.shape[1] and 0 <= v < img.shape[0]):
+                continue
+            pt = (int(round(u)), int(round(v)))
+            if marker is None:
+                cv2.circle(img, pt, size // 2, colour, 1, cv2.LINE_AA)
+            else:
+                cv2.drawMarker(img, pt, colour, marker, size, 1, cv2.LINE_AA)
+        return img
+
+    @property
     def obs_key(self) -> str:
         """The observation key an image policy reads and the recorder draws."""
         return "rgb" if self.waypoint_mode else "depth"

@@ -49,6 +49,7 @@ COLUMNS = (("collision_free_distance", "collision-free (m)", "{:.1f}", True),
            ("distance_made_good", "made good (m)", "{:.1f}", True),
            ("success_rate", "success", "{:.2f}", False), ("collision_rate", "collision", "{:.2f}", False),
            ("mean_speed", "speed (m/s)", "{:.2f}", False), ("min_clearance", "min clearance (m)", "{:.3f}", True),
+           ("reference_sq_error", "vs expert (Eq. 5)", "{:.3f}", False),
            ("control_hz", "loop (Hz)", "{:.1f}", False))
 # settings (metrics.json "task") that fix the episodes: world, starts, vehicle, rates, length; the
 # action interface (task, policy_hz) may differ between rows (PPO flies velocity commands at 12 Hz)

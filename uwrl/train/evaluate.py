@@ -28,6 +28,39 @@ def with_task(cfg, overrides: dict | None):
     return cfg
 
 
+def reference_policy(cfg, core):
+    """``trainer.reference``'s privileged planner (its schema's defaults) attached to ``core``, or None."""
+    from uwrl.registry import ALGOS
+
+    name = OmegaConf.select(cfg, "trainer.reference", default=None)
+    if not name:
+        return None
+    entry = ALGOS.entry(name)
+    if entry.info.get("trainer") != "evaluate" or not hasattr(entry.builder, "attach_core"):
+        planners = sorted(e.name for e in ALGOS.entries() if e.info.get("trainer") == "evaluate"
+                          and hasattr(e.builder, "attach_core"))
+        raise ValueError(f"trainer.reference={name} is not a planner that reads the task core (fix: one of "
+                         f"{', '.join(planners)}, or trainer.reference=null)")
+    ref = entry.builder(entry.schema() if entry.schema else None)
+    ref.attach_core(core)
+    return ref
+
+
+def reference_errors(core, action: np.ndarray, ref: np.ndarray) -> dict[str, np.ndarray]:
+    """Per env, the squared error of the action against the reference's, summed within each of the
+    core's ``action_parts`` (name -> slice; the whole action if it has none), as seed 003's Eq. 5 sums
+    its two branches: ``xyz`` in m^2; a part named ``quaternion`` up to sign (q and -q are one rotation)."""
+    parts = getattr(core, "action_parts", None) or {"action": slice(None)}
+    out = {}
+    for name, sl in parts.items():
+        d = action[:, sl] - ref[:, sl]
+        e = (d ** 2).sum(1)
+        if name == "quaternion":
+            e = np.minimum(e, ((action[:, sl] + ref[:, sl]) ** 2).sum(1))
+        out[name] = e
+    return out
+
+
 def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_overrides: dict | None = None) -> dict:
     """Run ``n_episodes`` episodes (seeds of ``split``) with ``act(obs) -> (actions, q|None)`` or
     ``(actions, q|None, {topic: (B, ...) images})`` (what the policy wants drawn, e.g. its chosen
@@ -40,9 +73,12 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     steps per wall-clock second of the whole loop: render, perception and policy, the batch of ``n_episodes`` together), the mean final value of each
     of the core's ``final_values`` (per-episode quantities the task declares); where the task reports ``distance`` (to a goal), the
     final distance, the time to first come within each of ``core.success_radii`` and the path
-    length of the first three pose entries (the position). The first ``keep`` episodes'
+    length of the first three pose entries (the position). With ``trainer.reference`` (a privileged
+    planner), ``reference_sq_error`` (and one per action part): the mean over every visited state of the
+    squared difference between the policy's action and the planner's there. The first ``keep`` episodes'
     per-step data come back for recording, with every image observation (ground truth and
-    predicted maps) as extra image topics.
+    predicted maps) as extra image topics, and, where the core draws actions (``draw_actions``), the
+    camera frame with the policy's action (and the reference's) drawn on it.
     """
     cfg = with_task(cfg, task_overrides)
     core = make_core(cfg, n_episodes, split_seed(split))
@@ -54,6 +90,10 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     final_values = tuple(getattr(core, "final_values", ()))
     discrete = hasattr(core.action_space, "n")
     obs = core.reset()
+    ref = reference_policy(cfg, core)
+    ref_sq: dict[str, float] = {}
+    ref_steps = 0
+    draw_actions = getattr(core, "draw_actions", None)
     n = n_episodes
     active = np.ones(n, bool)
     ret = np.zeros(n, np.float64)
@@ -109,7 +149,8 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
     t0 = time.perf_counter()
     steps = 0
     while active.any():
-        out = act({k: torch.as_tensor(v) for k, v in obs.items()} if isinstance(obs, dict) else torch.from_numpy(obs))
+        obs_t = {k: torch.as_tensor(v) for k, v in obs.items()} if isinstance(obs, dict) else torch.from_numpy(obs)
+        out = act(obs_t)
         action, q = out[0], out[1]
         drawn = out[2] if len(out) > 2 else None
         if kept and drawn:       # the policy's drawing of this step goes with the frame it acted on
@@ -117,6 +158,19 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
                 if active[i]:
                     ep.draw(maps({}, i, drawn))
         action = action.numpy().astype(np.int64) if discrete else action.numpy()
+        ref_action = None
+        if ref is not None:      # the planner at the same state, before the policy's action moves it
+            ref_action = ref.act_greedy(obs_t)[0].numpy()
+            for k, e in reference_errors(core, np.asarray(action, np.float64).reshape(n, -1),
+                                         np.asarray(ref_action, np.float64).reshape(n, -1)).items():
+                ref_sq[k] = ref_sq.get(k, 0.0) + float(e[active].sum())
+            ref_steps += int(active.sum())
+        if kept and draw_actions is not None and camera:
+            for i, ep in enumerate(kept):
+                img = draw_actions(i, frame(obs, i), action[i], None if ref_action is None else ref_action[i]) \
+                    if active[i] else None
+                if img is not None:
+                    ep.draw({f"{base}/actions": img})
         if q is not None:
             qmax = q.max(-1).values.numpy()
             maxq_sum += float(qmax[active].sum())
@@ -167,6 +221,10 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
         metrics[f"{k}_std"] = float(v.std())
     if maxq_count:
         metrics["mean_max_q"] = maxq_sum / maxq_count
+    if ref_steps:
+        metrics["reference_sq_error"] = sum(ref_sq.values()) / ref_steps
+        if len(ref_sq) > 1:
+            metrics.update({f"reference_sq_error_{k}": v / ref_steps for k, v in ref_sq.items()})
     if discrete_state is not None:
         metrics["loop_rate"] = float(looped.mean())
     for k, v in sorted(flags.items()):

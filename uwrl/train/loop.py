@@ -20,7 +20,7 @@ from uwrl.registry import TRAINERS
 from uwrl.train.run import Interrupted, Run, print_table
 from uwrl.checks import require
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Optional
 
 
 @dataclass
@@ -46,6 +46,9 @@ class TrainerConfig:
     # multiprocess: true = TorchRL's synchronous collector (workers wait while this process learns);
     # false = its asynchronous one (workers never wait; a batch may come from the previous weights)
     collector_sync: bool = True
+    # a privileged planner (an algo name, e.g. quad_expert) whose action at every state the evaluation
+    # visits is compared with the policy's: eval/reference_sq_error (uwrl.train.evaluate)
+    reference: Optional[str] = None
 
     def __post_init__(self) -> None:
         require(self.collector in ("local", "multiprocess", "ray"),
@@ -76,6 +79,7 @@ class EvaluateTrainerConfig:
     final_eval_episodes: int = 1000
     split: str = "test"
     scenarios: dict[str, Any] = field(default_factory=dict)
+    reference: Optional[str] = None       # as TrainerConfig.reference
 
     def __post_init__(self) -> None:
         require(self.final_eval_episodes > 0, "trainer.final_eval_episodes must be > 0")
