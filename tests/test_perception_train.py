@@ -172,7 +172,8 @@ def test_depth_table_renders_rows_from_two_runs(train_tiny, tmp_path, capsys):
     table = json.loads((out / "table.json").read_text())
     assert [r["model"] for r in table["rows"]] == ["geonet", "geonet", "supervised_depth"]
     assert [r["scaling"].split()[0] for r in table["rows"]] == ["per-image", "fixed", "none"]
-    assert "| Method | Training | Scaling | ARD | SRD | RMSE | RMSE log | δ<1.25 | δ<1.25² | δ<1.25³ |" in md
+    assert "| Method | Training | Scaling | ARD | SRD | RMSE | RMSE log | log10 | δ<1.25 | δ<1.25² | δ<1.25³ |" in md
+    assert table["rows"][2]["log10"] == json.loads((supervised / "metrics.json").read_text())["test/log10"]
     assert "4 × 2" in md and "tiny_64x64" in md                 # budget and test split beside the figures
     metrics = json.loads((supervised / "metrics.json").read_text())
     assert table["rows"][2]["abs_rel"] == metrics["test/abs_rel"]
@@ -196,6 +197,13 @@ def test_depth_table_renders_rows_from_two_runs(train_tiny, tmp_path, capsys):
               str(supervised)])
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "another test split" in err[0] and "fix" in err[0]
+    # the default set (each experiment's newest run) gives one table per test split instead
+    (tmp_path / "outputs" / "supervised_depth").mkdir()
+    supervised.rename(tmp_path / "outputs" / "supervised_depth" / "2030-01-01_00-00-00")
+    assert main(["--outputs", str(tmp_path / "outputs"), "--out", str(out)]) == 0
+    tables = json.loads((out / "table.json").read_text())["tables"]
+    assert [{r["model"] for r in t["rows"]} for t in tables] == [{"geonet"}, {"supervised_depth"}]
+    assert (out / "table.md").read_text().count("Quantitative results") == 2
 
 
 @pytest.mark.parametrize("name", ["geonet", "monodepth", "supervised_depth", "transmission_cnn"])

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from uwrl.cli.common import USER_ERRORS, fail
 from uwrl.jsonio import dump_json
-from uwrl.reports.depth_table import build_table, latest_runs, to_markdown, to_text
+from uwrl.reports.depth_table import build_table, build_tables, latest_runs, to_markdown, to_text
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -18,14 +18,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="directory for table.md / table.json (default: <outputs>/depth_table)")
     a = p.parse_args(argv)
     try:
-        table = build_table(a.runs or latest_runs(a.outputs))
+        tables = [build_table(a.runs)] if a.runs else build_tables(latest_runs(a.outputs))
     except USER_ERRORS as e:
         fail("depth-table", e, code=2)
     out = a.out or a.outputs / "depth_table"
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table.md").write_text(to_markdown(table))
-    dump_json(out / "table.json", table, indent=2)
-    print(to_text(table))
+    (out / "table.md").write_text("\n".join(to_markdown(t) for t in tables))
+    dump_json(out / "table.json", tables[0] if len(tables) == 1 else {"tables": tables}, indent=2)
+    print("\n\n".join(to_text(t) for t in tables))
     print(f"written: {out / 'table.md'}, {out / 'table.json'}")
     return 0
 

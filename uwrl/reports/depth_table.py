@@ -11,7 +11,8 @@ training budget of each (steps × batch, epochs, minutes). The best value of eac
 in the markdown, and a second table gives ARD / RMSE / δ1 per water type. A run re-scored by
 ``make eval RUN=<run>`` (its ``eval/metrics.json``) shows those newer figures. Rows from
 different test splits (another dataset, another config hash, another depth cap or frame
-count) are refused: one table, one test split.
+count) are refused: one table, one test split; with no run directory, each test split gets its own
+table (the underwater and the quadrotor depth experiments score on different datasets).
 
 Prints the table and writes ``table.md`` and ``table.json`` into ``--out``.
 """
@@ -41,7 +42,8 @@ def depth_experiments() -> tuple[str, ...]:
 
 # (metrics key, column title, higher is better)
 COLUMNS = (("abs_rel", "ARD", False), ("sq_rel", "SRD", False), ("rmse", "RMSE", False),
-           ("rmse_log", "RMSE log", False), ("a1", "δ<1.25", True), ("a2", "δ<1.25²", True), ("a3", "δ<1.25³", True))
+           ("rmse_log", "RMSE log", False), ("log10", "log10", False), ("a1", "δ<1.25", True), ("a2", "δ<1.25²", True),
+           ("a3", "δ<1.25³", True))
 
 
 def latest_runs(outputs: Path, experiments=None) -> list[Path]:
@@ -74,9 +76,9 @@ def _values(metrics: dict, prefix: str) -> dict:
     """The columns under ``prefix``, and ``per_water`` ({water: {column: value, "images": n}}) where
     the run was scored per water type (runs scored before uwrl did that have none)."""
     waters = sorted(k.split("/")[-2] for k in metrics if k.startswith(f"{prefix}/water/") and k.endswith("/abs_rel"))
-    per_water = {w: {**{k: metrics[f"{prefix}/water/{w}/{k}"] for k, _, _ in COLUMNS},
+    per_water = {w: {**{k: metrics.get(f"{prefix}/water/{w}/{k}") for k, _, _ in COLUMNS},
                      "images": metrics.get(f"test/water/{w}/images")} for w in waters}
-    return {**{k: metrics[f"{prefix}/{k}"] for k, _, _ in COLUMNS}, "per_water": per_water}
+    return {**{k: metrics.get(f"{prefix}/{k}") for k, _, _ in COLUMNS}, "per_water": per_water}
 
 
 def rows_of(run: Path) -> tuple[list[dict], dict]:
@@ -127,8 +129,24 @@ def build_table(runs: list[Path]) -> dict:
     return {"test_split": first, "columns": [c for _, c, _ in COLUMNS], "rows": rows}
 
 
+def build_tables(runs: list[Path]) -> list[dict]:
+    """One table per test split (the default set: each depth experiment's newest run, whose datasets
+    differ, e.g. the underwater and the quadrotor ones), in the order of their first run."""
+    if not runs:
+        return [build_table(runs)]
+    groups: dict[str, list[Path]] = {}
+    for run in runs:
+        groups.setdefault(json.dumps(rows_of(Path(run))[1], sort_keys=True, default=str), []).append(run)
+    return [build_table(g) for g in groups.values()]
+
+
 def _best(rows: list[dict]) -> dict[str, float]:
-    return {k: (max if hi else min)(r[k] for r in rows) for k, _, hi in COLUMNS}
+    return {k: (max if hi else min)(r[k] for r in rows if r[k] is not None) for k, _, hi in COLUMNS
+            if any(r[k] is not None for r in rows)}
+
+
+def _fmt(v) -> str:
+    return "–" if v is None else f"{v:.3f}"
 
 
 def to_markdown(table: dict) -> str:
@@ -141,7 +159,8 @@ def to_markdown(table: dict) -> str:
              "|---|---|---|" + "---:|" * len(COLUMNS) + "---|"]
     best = _best(table["rows"])
     for r in table["rows"]:
-        cells = [f"**{r[k]:.3f}**" if r[k] == best[k] and len(table["rows"]) > 1 else f"{r[k]:.3f}" for k, _, _ in COLUMNS]
+        cells = [f"**{r[k]:.3f}**" if r[k] is not None and r[k] == best.get(k) and len(table["rows"]) > 1 else _fmt(r[k])
+                 for k, _, _ in COLUMNS]
         lines.append(f"| {r['method']} | {r['training']} | {r['scaling']} | " + " | ".join(cells) + f" | {r['budget_text']} |")
     lines += _per_water_markdown(table["rows"])
     lines += ["", "Runs: " + "; ".join(sorted({r["run"] for r in table["rows"]}))]
@@ -162,7 +181,7 @@ def _per_water_markdown(rows: list[dict]) -> list[str]:
            f"| Method | Scaling | {head} |", "|---|---|" + "---:|" * (len(waters) * len(PER_WATER))]
     for r in rows:
         pw = r.get("per_water", {})
-        cells = [f"{pw[w][k]:.3f}" if w in pw else "–" for w in waters for k, _ in PER_WATER]
+        cells = [_fmt(pw[w][k]) if w in pw else "–" for w in waters for k, _ in PER_WATER]
         out.append(f"| {r['method']} | {r['scaling']} | " + " | ".join(cells) + " |")
     return out
 
@@ -173,7 +192,7 @@ def to_text(table: dict) -> str:
     head = f"  {'method [scaling]'.ljust(w)}  " + "  ".join(f"{c:>8}" for _, c, _ in COLUMNS) + "  budget (steps x batch)"
     out = [head, "  " + "-" * (len(head) - 2)]
     for label, r in zip(labels, table["rows"]):
-        out.append(f"  {label.ljust(w)}  " + "  ".join(f"{r[k]:>8.3f}" for k, _, _ in COLUMNS) + f"  {r['budget_text']}")
+        out.append(f"  {label.ljust(w)}  " + "  ".join(f"{_fmt(r[k]):>8}" for k, _, _ in COLUMNS) + f"  {r['budget_text']}")
     s = table["test_split"]
     return (f"depth on the test split of {s['dataset']} ({s['test_images']} frames, {s['image']}, "
             f"depth range {s['depth_range_m']} m)\n" + "\n".join(out))
