@@ -9,16 +9,17 @@ defaults:
   - override /algo: perception
   - override /dataset: quad_forest
 
-# Budget: the seed's 30 epochs [S L122] = 36 000 steps of 16 on quad_forest's 19.2 k training frames.
-# One step (fp32, batch 16, 128x96 RGB-D, 1 thread) took 1.15 s + 0.7 s of frame decoding on the
-# 2-core machine at a load average of 7.9 (2026-12-17): ~18 h here, so a CPU run sets a smaller
-# trainer.epochs (1 epoch: ~40 min at that load) and says so beside its figures.
+# Budget (issue 16 §11: runs <= 45 min on the 2-core machine): the seed's 30 epochs [S L122] are 36 000
+# steps of 16 on quad_forest's 19.2 k training frames, ~18 h here. A 40-step probe (fp32, batch 16,
+# 128x96 RGB-D, 1 thread, frame decoding included) ran 0.6 s a step at a load of ~3 on the 2 cores
+# (2026-12-18), so 4000 steps = 64 k samples (3.3 epochs) ~ 27-40 min; the seed's schedule is
+# trainer.epochs=30 trainer.total_steps=0.
 threads: 1
 perception:
   input: rgbd
 trainer:
-  total_steps: 0
-  epochs: 30
+  total_steps: 4000
+  epochs: 0
   val_every_steps: 400
   val_images: 400       # evenly spaced val frames per validation (of 3.2 k)
   examples: 8
