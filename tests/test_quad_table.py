@@ -6,7 +6,7 @@ import json
 import pytest
 
 from uwrl.cli.quad_table import main
-from uwrl.reports.quad_table import build_table, to_markdown
+from uwrl.reports.quad_table import ON_PREDICTED, build_table, to_markdown
 
 SCENE = {"kind": "forest", "length": 40.0, "width": 16.0, "trunk_radius": [0.15, 0.4], "density": 15.0,
          "min_gap": 1.2, "texture": True, "texture_tile": 2.0}
@@ -43,10 +43,10 @@ def test_the_quad_table_takes_each_experiments_newest_finished_test_run(tmp_path
     _run(tmp_path, "quad_waypoint_rgbd_fs", "2026-01-01_00-00-00", 25.0, task={**TASK, "start_east": 2.0})
     ppo = _run(tmp_path, "quad_ppo_depth", "2026-01-01_00-00-00", 30.0, frames=200_000, wall_s=3000.0,
                task={**TASK, "task": "quad_obstacle", "policy_hz": 12.0})      # another action interface, same episodes
-    _run(tmp_path, "quad_ppo_depth", "2026-01-01_00-00-00", 15.0, sub="eval_supervised_depth",
+    _run(tmp_path, "quad_ppo_depth", "2026-01-01_00-00-00", 15.0, sub=ON_PREDICTED,
          task={**TASK, "task": "quad_obstacle", "policy_hz": 12.0}, frames=0, wall_s=60.0)
     t = build_table(tmp_path)
-    by = {(r["exp"], r["run"] is not None and r["run"].endswith("eval_supervised_depth")): r for r in t["rows"]}
+    by = {(r["exp"], r["run"] is not None and r["run"].endswith(ON_PREDICTED)): r for r in t["rows"]}
     s = by["quad_straight", False]
     assert s["run"] == str(straight) and s["collision_free_distance"] == 10.0 and s["vs_straight"] == 1.0
     assert by["quad_expert", False]["vs_straight"] == pytest.approx(4.0)      # texture changes no geometry

@@ -267,3 +267,31 @@ def test_evaluation_scores_waypoints_against_the_expert_at_the_states_visited():
     rows, cols = np.nonzero(diff)
     cx, cy, fx = 63.5, 47.5, 64.0                              # 128x96, hfov 90 deg
     assert abs(np.median(cols) - cx) <= 2 and abs(np.median(rows) - (cy + fx * 0.0397 / 1.5)) <= 3
+
+
+def test_a_depth_net_in_the_obstacle_loop_reads_rgb_and_its_map_is_min_pooled_to_the_tasks_depth():
+    """task.observation=both adds the camera's RGB; the observer's 128x96 prediction takes the place of
+    the 64x48 depth, min-pooled as the task pools its ground truth (which moves to depth_gt)."""
+    import torch
+
+    from uwrl.envs.perceived import PerceivedCore
+    from uwrl.perception.observe import PerceptionObserver
+
+    class Near(torch.nn.Module):             # a stand-in model: depth = 1 + the pixel's red value / 255
+        output_kind = "depth"
+
+        def forward(self, x):
+            return 1.0 + x[:, :1].float() / 255.0
+
+    core = QuadFlightBatch("quad_obstacle", 1, QuadObstacleSettings(observation="both"), sim=EMPTY, seed=TEST)
+    obs = core.reset()
+    assert obs["rgb"].shape == (1, 3, 96, 128) and obs["depth"].shape == (1, 1, 48, 64)
+    perceived = PerceivedCore(core, PerceptionObserver(Near(), in_key="rgb", out_key="depth", max_depth=20.0))
+    assert perceived.observation_space["depth"].shape == (1, 48, 64)
+    out = perceived.reset()
+    red = 1.0 + out["rgb"][0, 0].astype(np.float32) / 255.0
+    want = red.reshape(48, 2, 64, 2).min(axis=(1, 3))
+    assert np.allclose(out["depth"][0, 0], want, atol=1e-6) and np.array_equal(out["depth_gt"], core._depth)
+    with pytest.raises(ValueError, match="renders depth only"):
+        QuadFlightBatch("quad_obstacle", 1, QuadObstacleSettings(observation="both"),
+                        sim={**EMPTY, "renderer": "raycast"}, seed=TEST)

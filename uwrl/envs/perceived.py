@@ -27,7 +27,8 @@ def perceived_space(space: gym.Space, observer: PerceptionObserver) -> gym.space
     if observer.in_key not in spaces:
         raise ValueError(f"perception reads observation key '{observer.in_key}', the env gives {sorted(spaces)} "
                          f"(fix: task.observation=both or rgb, or perception.observe.in_key=<one of them>)")
-    shape = observer.out_shape(spaces[observer.in_key].shape)
+    gt = spaces.get(observer.out_key)
+    shape = observer.map_shape(spaces[observer.in_key].shape, None if gt is None else gt.shape)
     if observer.out_key in spaces:
         spaces[gt_key(observer.out_key)] = spaces[observer.out_key]
     spaces[observer.out_key] = gym.spaces.Box(np.float32(0.0), np.float32(observer.high), shape, np.float32)

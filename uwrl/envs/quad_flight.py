@@ -149,6 +149,7 @@ class QuadObstacleSettings(QuadFlightSettings):
     max_vertical: float = 0.5             # m/s at a1 = +-1 (NED: + descends)
     max_yaw_rate: float = 1.5             # rad/s at a2 = +-1 (+ turns right)
     image_size: list[int] = field(default_factory=lambda: [64, 48])   # [width, height] px of the depth
+    observation: str = "depth"            # depth | both (+ the camera's RGB: a depth net in the loop reads it)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -166,6 +167,9 @@ class QuadObstacleSettings(QuadFlightSettings):
             raise ValueError(f"quad_obstacle: image_size must be [width, height] positive integers "
                              f"(got {self.image_size!r}) (fix: e.g. image_size=[64, 48])")
         self.image_size = size
+        if self.observation not in ("depth", "both"):
+            raise ValueError(f"quad_obstacle: observation must be depth or both (got {self.observation!r}) "
+                             f"(fix: task.observation=both to add the camera's RGB)")
 
 
 def _wrap(a):
@@ -251,7 +255,11 @@ class QuadFlightBatch:
                                  f"integer (fix: sim.camera.width/height = a multiple, e.g. {2 * w}x{2 * h})")
             self.image_size = (w, h)
             self._pool = (H // h, W // w)
+            if s.observation == "both" and getattr(cfg, "renderer", "pybullet") != "pybullet":
+                raise ValueError(f"quad_obstacle: task.observation=both needs the camera's RGB, and sim.renderer="
+                                 f"{cfg.renderer} renders depth only (fix: sim.renderer=pybullet)")
             self.observation_space = gym.spaces.Dict({
+                **({"rgb": gym.spaces.Box(0, 255, (3, H, W), np.uint8)} if s.observation == "both" else {}),
                 "depth": gym.spaces.Box(np.float32(0.0), far, (1, h, w), np.float32),
                 "state": gym.spaces.Box(-inf, inf, (len(OBSTACLE_STATE),), np.float32)})
             self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
@@ -338,7 +346,7 @@ class QuadFlightBatch:
         if self.waypoint_mode:
             sim.observe(self._rgb[i], self._depth[i, 0])
             return
-        sim.observe(None, self._depth_full[i])
+        sim.observe(self._rgb[i] if self.s.observation == "both" else None, self._depth_full[i])
         ph, pw = self._pool
         h, w = self.image_size[1], self.image_size[0]
         self._depth[i, 0] = self._depth_full[i].reshape(h, ph, w, pw).min(axis=(1, 3))
@@ -355,7 +363,8 @@ class QuadFlightBatch:
             state = np.column_stack([v, eul[:, 0], eul[:, 1], self.rates[:, 2], altitude, bearing])
             return {"rgb": self._rgb.copy(), "depth": self._depth.copy(), "state": state.astype(np.float32)}
         state = np.column_stack([bearing, altitude - self.s.altitude, v, self.rates[:, 2]])
-        return {"depth": self._depth.copy(), "state": state.astype(np.float32)}
+        rgb = {"rgb": self._rgb.copy()} if self.s.observation == "both" else {}
+        return {**rgb, "depth": self._depth.copy(), "state": state.astype(np.float32)}
 
     @property
     def action_parts(self) -> dict[str, slice] | None:

@@ -87,6 +87,18 @@ class PerceptionObserver:
         """The map's (1, h, w) for camera images of (3, H, W)."""
         return tuple(self.predict(torch.zeros(1, *image_shape, dtype=torch.uint8)).shape[1:])
 
+    def map_shape(self, image_shape: tuple[int, int, int], gt_shape: tuple[int, ...] | None = None) -> tuple[int, int, int]:
+        """The map's shape in the observation: the model's, or the ground truth's where the task gives a
+        smaller one (its size divided by integers: the map is min-pooled to it, as the task pools its own)."""
+        shape = self.out_shape(image_shape)
+        if gt_shape is None or tuple(gt_shape[-2:]) == shape[1:]:
+            return shape
+        (h, w), (H, W) = gt_shape[-2:], shape[1:]
+        if H % h or W % w:
+            raise ValueError(f"perception: the model's {W}x{H} map does not pool to the observation's {w}x{h} "
+                             f"'{self.out_key}' (fix: a camera or task image size that divides)")
+        return (shape[0], h, w)
+
     def __call__(self, obs: dict) -> dict:
         if self.in_key not in obs:
             raise ValueError(f"perception reads observation key '{self.in_key}', the env gives {sorted(obs)} "
@@ -95,5 +107,12 @@ class PerceptionObserver:
         pred = self.predict(obs[self.in_key])
         if self.out_key in obs:
             out[gt_key(self.out_key)] = obs[self.out_key]
+            h, w = obs[self.out_key].shape[-2:]
+            H, W = pred.shape[-2:]
+            if (h, w) != (H, W):                        # min-pooled, so a thin obstacle keeps its nearest depth
+                if H % h or W % w:
+                    raise ValueError(f"perception: the model's {W}x{H} map does not pool to the observation's "
+                                     f"{w}x{h} '{self.out_key}' (fix: a camera or task image size that divides)")
+                pred = -torch.nn.functional.max_pool2d(-pred, (H // h, W // w))
         out[self.out_key] = pred if isinstance(obs[self.in_key], torch.Tensor) else pred.numpy()
         return out

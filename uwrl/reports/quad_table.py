@@ -29,8 +29,11 @@ from pathlib import Path
 
 from uwrl.reports.runs import frames_text, latest_run, wall_text
 
-# evaluation dir of a run re-scored on the depth net's prediction (make eval --perception supervised_depth)
-ON_PREDICTED = "eval_supervised_depth"
+# evaluation dir of the PPO run re-scored on the depth net's prediction: the depth net reads RGB, which the
+# raycast renderer PPO trains on does not draw, on the textured forest the net was trained on:
+#   make eval RUN=<quad_ppo_depth run> ARGS="--perception supervised_depth --checkpoint latest:quad_depth
+#     --set task.observation=both --set sim.renderer=pybullet --set sim.scene.texture=true"
+ON_PREDICTED = "eval_supervised_depth_task.observation-both_sim.renderer-pybullet_sim.scene.texture-true"
 # (experiment, evaluation dir inside its run ("": its own), label, pipeline)
 ROWS = (("quad_straight", "", "straight ahead", "a waypoint 1.5 m ahead every 0.25 s"),
         ("quad_expert", "", "oracle map expert, privileged", "scene footprints + true pose -> wavefront -> waypoint"),
