@@ -259,6 +259,7 @@ def test_evaluation_scores_waypoints_against_the_expert_at_the_states_visited():
     assert m["reference_sq_error"] > 0.01
     assert m["reference_sq_error"] == pytest.approx(m["reference_sq_error_xyz"] + m["reference_sq_error_quaternion"])
     ep = straight["episodes"][0]
+    assert len(ep["state"]) == len(ep["pose"]) and ep["state"][0].shape == (8,)    # speed, altitude ... for replay
     drawn = [im for im in ep["images"] if any(k.endswith("/actions") for k in im)]
     assert len(drawn) == len(ep["action"])
     first = next(v for k, v in drawn[0].items() if k.endswith("/actions"))

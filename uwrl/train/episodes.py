@@ -22,8 +22,8 @@ class EpisodeBuilder:
         ep["pose"].append(np.array(pose, copy=True))
         if self.camera and frame is not None:
             ep["frames"].append(np.array(frame))
-        if not self.camera and state is not None:
-            ep["state"].append(np.array(state, copy=True))
+        if state is not None:          # a camera episode's state vector rides beside its frames (a Dict's "state")
+            ep.setdefault("state", []).append(np.array(state, copy=True))
         if self.maps:
             ep["images"].append(dict(images or {}))
 

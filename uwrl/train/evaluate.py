@@ -134,7 +134,9 @@ def run_episodes(cfg, act, n_episodes: int, split: str, keep: int = 0, task_over
         return out
 
     def keep_state(ep: EpisodeBuilder, o, i: int, pose) -> None:
-        ep.state(pose, frame=frame(o, i) if camera else None, state=None if camera else o[i],
+        vec = o.get("state") if isinstance(o, dict) else None       # beside a camera: the Dict's state vector
+        ep.state(pose, frame=frame(o, i) if camera else None,
+                 state=(None if vec is None or np.ndim(vec) != 2 else vec[i]) if camera else o[i],
                  images=maps(o, i) if camera else None)
 
     pose0 = core.pose_vector()
