@@ -6,7 +6,7 @@ import json
 import pytest
 
 from uwrl.cli.quad_table import main
-from uwrl.reports.quad_table import ON_PREDICTED, build_table, to_markdown
+from uwrl.reports.quad_table import build_table, on_predicted, to_markdown
 
 SCENE = {"kind": "forest", "length": 40.0, "width": 16.0, "trunk_radius": [0.15, 0.4], "density": 15.0,
          "min_gap": 1.2, "texture": True, "texture_tile": 2.0}
@@ -43,10 +43,10 @@ def test_the_quad_table_takes_each_experiments_newest_finished_test_run(tmp_path
     _run(tmp_path, "quad_waypoint_rgbd_fs", "2026-01-01_00-00-00", 25.0, task={**TASK, "start_east": 2.0})
     ppo = _run(tmp_path, "quad_ppo_depth", "2026-01-01_00-00-00", 30.0, frames=200_000, wall_s=3000.0,
                task={**TASK, "task": "quad_obstacle", "policy_hz": 12.0})      # another action interface, same episodes
-    _run(tmp_path, "quad_ppo_depth", "2026-01-01_00-00-00", 15.0, sub=ON_PREDICTED,
+    _run(tmp_path, "quad_ppo_depth", "2026-01-01_00-00-00", 15.0, sub=on_predicted(),
          task={**TASK, "task": "quad_obstacle", "policy_hz": 12.0}, frames=0, wall_s=60.0)
     t = build_table(tmp_path)
-    by = {(r["exp"], r["run"] is not None and r["run"].endswith(ON_PREDICTED)): r for r in t["rows"]}
+    by = {(r["exp"], r["run"] is not None and r["run"].endswith(on_predicted())): r for r in t["rows"]}
     s = by["quad_straight", False]
     assert s["run"] == str(straight) and s["collision_free_distance"] == 10.0 and s["vs_straight"] == 1.0
     assert by["quad_expert", False]["vs_straight"] == pytest.approx(4.0)      # texture changes no geometry
@@ -84,3 +84,23 @@ def test_make_quad_table_writes_markdown_json_and_plot_with_no_runs_at_all(tmp_p
     assert main(["--outputs", str(tmp_path), "--out", str(tmp_path / "t")]) == 0
     assert (tmp_path / "t" / "distances.png").stat().st_size > 0
     assert "| 40.0 ± 1.5 |" in (tmp_path / "t" / "table.md").read_text()
+
+
+def test_the_wpnet_table_has_seed_003s_three_columns_from_the_newest_training_runs(tmp_path):
+    for exp, loss in (("quad_wpnet_depth", 0.03), ("quad_wpnet_rgbd", 0.01)):
+        d = tmp_path / exp / "2026-01-01_00-00-00"
+        d.mkdir(parents=True)
+        (d / "status.json").write_text(json.dumps({"status": "ok"}))
+        (d / "metrics.json").write_text(json.dumps({
+            "test/loss": loss, "test/mse_xyz": loss - 0.001, "test/mse_quat": 0.001, "test/position_rmse_m": 0.2,
+            "test/yaw_error_deg": 3.0, "test/straight_loss": 0.02, "test/loss_over_straight": loss / 0.02,
+            "test/images": 4800, "frames": 64000, "wall_s": 1800.0}))
+        (d / "history.json").write_text(json.dumps([{"frames": 16, "train/loss": 0.05},
+                                                    {"frames": 6400, "val/loss": loss, "val/straight_loss": 0.02}]))
+    t = build_table(tmp_path)
+    md = to_markdown(t)
+    assert "| | depth | RGB-D | RGB-D + frame stack |" in md
+    assert "| loss (Eq. 5) | 0.0300 | 0.0100 | – |" in md and "| loss / straight-ahead's | 1.50 | 0.50 | – |" in md
+    assert "no run: make train EXP=quad_wpnet_rgbd_fs" in md and "64 k samples, 30.0 min" in md
+    assert main(["--outputs", str(tmp_path), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "wpnet_curves.png").stat().st_size > 1000

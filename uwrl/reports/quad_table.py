@@ -18,8 +18,14 @@ steps per wall-clock second of the batched evaluation: render + perception + pol
 the training budget (frames, wall); the collision-free distance over straight ahead's and over the
 ground-truth-depth planner's (issue 16 §11), each only on the same number of test episodes.
 
-Writes ``table.md``, ``table.json`` and ``distances.png`` (collision-free distance ± std and the
-success / collision rates per row) into ``--out``.
+A second table is seed 003's WPNet table (its three columns: depth only, RGB-D, RGB-D + frame stack) on
+the waypoint dataset's test split, from the newest finished ``quad_wpnet_*`` runs: Eq. 5's loss (the two
+branches' MSEs summed), its xyz (m²) and quaternion parts, position RMSE, yaw error, and the loss of the
+straight-ahead waypoint on the same labels with the ratio to it.
+
+Writes ``table.md``, ``table.json``, ``distances.png`` (collision-free distance ± std and the
+success / collision rates per row) and ``wpnet_curves.png`` (each WPNet's training and validation loss
+against samples, beside the straight-ahead label's: seed 003's Figs. 4-5) into ``--out``.
 """
 from __future__ import annotations
 
@@ -28,12 +34,22 @@ import json
 from pathlib import Path
 
 from uwrl.reports.runs import frames_text, latest_run, wall_text
+from uwrl.train.evaluate import eval_dir_name
 
 # evaluation dir of the PPO run re-scored on the depth net's prediction: the depth net reads RGB, which the
 # raycast renderer PPO trains on does not draw, on the textured forest the net was trained on:
 #   make eval RUN=<quad_ppo_depth run> ARGS="--perception supervised_depth --checkpoint latest:quad_depth
 #     --set task.observation=both --set sim.renderer=pybullet --set sim.scene.texture=true"
-ON_PREDICTED = "eval_supervised_depth_task.observation-both_sim.renderer-pybullet_sim.scene.texture-true"
+PREDICTED_CHANGES = ("task.observation=both", "sim.renderer=pybullet", "sim.scene.texture=true")
+ON_PREDICTED = "<on predicted depth>"        # a row's evaluation: on_predicted()'s directory
+
+
+@functools.lru_cache(maxsize=None)
+def on_predicted() -> str:
+    """The evaluation directory ``make eval`` writes for ON_PREDICTED (the depth net quad_depth trains)."""
+    from uwrl.config import compose_config
+
+    return eval_dir_name(compose_config(["exp=quad_depth"]).perception.name, list(PREDICTED_CHANGES))
 # (experiment, evaluation dir inside its run ("": its own), label, pipeline)
 ROWS = (("quad_straight", "", "straight ahead", "a waypoint 1.5 m ahead every 0.25 s"),
         ("quad_expert", "", "oracle map expert, privileged", "scene footprints + true pose -> wavefront -> waypoint"),
@@ -91,7 +107,8 @@ def _missing(exp: str, sub: str, outputs: Path) -> str:
         from uwrl.config import compose_config
 
         depth = compose_config(["exp=quad_depth"]).perception.name      # the depth net quad_depth trains
-        return f"no run: make eval {target} ARGS=\"--perception {depth} --checkpoint latest:quad_depth\""
+        return (f"no run: make eval {target} ARGS=\"--perception {depth} --checkpoint latest:quad_depth "
+                f"{' '.join('--set ' + c for c in PREDICTED_CHANGES)}\"")
     from uwrl.paths import CONF_DIR
 
     if not (CONF_DIR / "exp" / f"{exp}.yaml").is_file():
@@ -111,6 +128,7 @@ def _episode_settings(task: dict) -> dict:
 
 def _row(outputs: Path, exp: str, sub: str, label: str, pipeline: str) -> dict:
     row = {"exp": exp, "label": label, "pipeline": pipeline, "run": None}
+    sub = on_predicted() if sub == ON_PREDICTED else sub
     run = latest_run(outputs, exp, sub, split="test")
     if run is None:
         row["missing"] = _missing(exp, sub, outputs)
@@ -131,6 +149,34 @@ def _row(outputs: Path, exp: str, sub: str, label: str, pipeline: str) -> dict:
     return row
 
 
+# seed 003's WPNet table: (experiment, column title)
+WPNETS = (("quad_wpnet_depth", "depth"), ("quad_wpnet_rgbd", "RGB-D"), ("quad_wpnet_rgbd_fs", "RGB-D + frame stack"))
+# (test metric, row title, format)
+WPNET_METRICS = (("loss", "loss (Eq. 5)", "{:.4f}"), ("mse_xyz", "MSE xyz (m²)", "{:.4f}"),
+                 ("mse_quat", "MSE quaternion", "{:.5f}"), ("position_rmse_m", "position RMSE (m)", "{:.3f}"),
+                 ("yaw_error_deg", "yaw error (°)", "{:.2f}"), ("straight_loss", "straight-ahead label's loss", "{:.4f}"),
+                 ("loss_over_straight", "loss / straight-ahead's", "{:.2f}"))
+
+
+def wpnet_columns(outputs: Path) -> list[dict]:
+    """One column per WPNet input: its newest finished training run's test metrics and curves."""
+    cols = []
+    for exp, title in WPNETS:
+        col = {"exp": exp, "title": title, "run": None}
+        run = latest_run(outputs, exp)
+        if run is None:
+            col["missing"] = f"make train EXP={exp}"
+        else:
+            m = json.loads((run / "metrics.json").read_text())
+            hist = json.loads((run / "history.json").read_text()) if (run / "history.json").is_file() else []
+            col.update({"run": str(run), "frames": int(m.get("frames", 0)), "wall_s": float(m.get("wall_s", 0.0)),
+                        "test_images": m.get("test/images"), **{k: m.get(f"test/{k}") for k, _, _ in WPNET_METRICS},
+                        "curves": {k: [(r["frames"], r[k]) for r in hist if k in r]
+                                   for k in ("train/loss", "val/loss", "val/straight_loss")}})
+        cols.append(col)
+    return cols
+
+
 def build_table(outputs: Path) -> dict:
     """{"task": the reference row's settings, "rows": [...]}; every pipeline has a row, a missing run
     included."""
@@ -148,7 +194,7 @@ def build_table(outputs: Path) -> dict:
             for k, _, _, std in COLUMNS:
                 r.pop(k)
                 r.pop(f"{k}_std", None)
-    by = {r["exp"]: r for r in rows if "missing" not in r and r["run"] and not r["run"].endswith(ON_PREDICTED)}
+    by = {r["exp"]: r for r in rows if "missing" not in r and r["run"] and not r["run"].endswith(on_predicted())}
     for r in rows:
         if "missing" in r:
             continue
@@ -156,7 +202,7 @@ def build_table(outputs: Path) -> dict:
             other = by.get(exp)
             same = other is not None and other["episodes"] == r["episodes"] and other["collision_free_distance"]
             r[key] = r["collision_free_distance"] / other["collision_free_distance"] if same else None
-    return {"task": None if ref is None else ref["task"], "rows": rows}
+    return {"task": None if ref is None else ref["task"], "rows": rows, "waypoint_nets": wpnet_columns(outputs)}
 
 
 def _settings_line(task: dict | None) -> str:
@@ -204,7 +250,50 @@ def to_markdown(t: dict) -> str:
         lines.append(f"| {name} | " + " | ".join(cells + ratios) + f" | {n} | {train} | `{r['run']}` |")
     if any(c != usual for c in counts):
         lines += ["", f"‡ another number of test episodes than the other rows' {usual}: its ratios are left out."]
+    lines += wpnet_markdown(t.get("waypoint_nets") or wpnet_columns(Path("/nonexistent")))
     return "\n".join(lines) + "\n"
+
+
+def wpnet_markdown(cols: list[dict]) -> list[str]:
+    lines = ["", "WPNet on the waypoint dataset's test split (seed 003's table; the seed: 1.89e5 depth only, 0.38e5 "
+             "RGB-D, units unstated, so only the order compares):", "",
+             "| | " + " | ".join(c["title"] for c in cols) + " |", "|---|" + "---:|" * len(cols)]
+    for k, title, f in WPNET_METRICS:
+        lines.append(f"| {title} | " + " | ".join("–" if c.get(k) is None else f.format(c[k]) for c in cols) + " |")
+    lines.append("| training | " + " | ".join(f"no run: {c['missing']}" if "missing" in c else
+                                             f"{frames_text(c['frames'])} samples, {wall_text(c['wall_s'])}"
+                                             for c in cols) + " |")
+    runs = [c["run"] for c in cols if c["run"]]
+    return lines + ([f"", "Runs: " + "; ".join(f"`{r}`" for r in runs)] if runs else [])
+
+
+def plot_wpnet_curves(cols: list[dict], path: Path) -> bool:
+    """Each WPNet's training and validation loss against samples seen (and the straight-ahead label's
+    validation loss, dashed); False when no WPNet run exists."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    have = [c for c in cols if c["run"] and any(c["curves"].values())]
+    if not have:
+        return False
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, c in enumerate(have):
+        for key, style, label in (("train/loss", ":", "train"), ("val/loss", "-", "val"),
+                                  ("val/straight_loss", "--", "straight ahead, val")):
+            pts = c["curves"].get(key) or []
+            if pts:
+                ax.plot(*zip(*pts), style, color=f"C{i}", label=f"{c['title']}: {label}", alpha=0.5 if key == "train/loss" else 1.0)
+    ax.set_xlabel("training samples")
+    ax.set_ylabel("loss (Eq. 5)")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
 
 
 def plot_distances(t: dict, path: Path) -> bool:
@@ -216,6 +305,7 @@ def plot_distances(t: dict, path: Path) -> bool:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    plot_wpnet_curves(t.get("waypoint_nets") or [], Path(path).with_name("wpnet_curves.png"))
     rows = [r for r in t["rows"] if "missing" not in r]
     if not rows:
         return False
