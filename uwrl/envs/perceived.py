@@ -9,7 +9,7 @@ import inspect
 import gymnasium as gym
 import numpy as np
 
-from uwrl.perception.observe import PerceptionObserver, gt_key
+from uwrl.perception.observe import PerceptionObserver, gt_key, pool_factors
 
 
 def accepts_active(core) -> bool:
@@ -27,8 +27,11 @@ def perceived_space(space: gym.Space, observer: PerceptionObserver) -> gym.space
     if observer.in_key not in spaces:
         raise ValueError(f"perception reads observation key '{observer.in_key}', the env gives {sorted(spaces)} "
                          f"(fix: task.observation=both or rgb, or perception.observe.in_key=<one of them>)")
+    shape = tuple(observer.out_shape(spaces[observer.in_key].shape))
     gt = spaces.get(observer.out_key)
-    shape = observer.map_shape(spaces[observer.in_key].shape, None if gt is None else gt.shape)
+    if gt is not None and tuple(gt.shape[-2:]) != shape[1:]:   # the observer min-pools its map to the task's size
+        pool_factors(shape[1:], gt.shape[-2:], observer.out_key)
+        shape = (shape[0], *gt.shape[-2:])
     if observer.out_key in spaces:
         spaces[gt_key(observer.out_key)] = spaces[observer.out_key]
     spaces[observer.out_key] = gym.spaces.Box(np.float32(0.0), np.float32(observer.high), shape, np.float32)

@@ -25,6 +25,15 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 
+def pool_factors(map_hw: tuple[int, int], obs_hw: tuple[int, int], key: str) -> tuple[int, int]:
+    """The integer (rows, columns) factors that pool a model's map to the observation's ``key`` size."""
+    (H, W), (h, w) = map_hw, obs_hw
+    if H % h or W % w:
+        raise ValueError(f"perception: the model's {W}x{H} map does not pool to the observation's {w}x{h} "
+                         f"'{key}' (fix: a camera or task image size that divides)")
+    return H // h, W // w
+
+
 @dataclass
 class ObserveConfig:
     """How a perception model runs in the observation path (uwrl.perception.observe)."""
@@ -87,18 +96,6 @@ class PerceptionObserver:
         """The map's (1, h, w) for camera images of (3, H, W)."""
         return tuple(self.predict(torch.zeros(1, *image_shape, dtype=torch.uint8)).shape[1:])
 
-    def map_shape(self, image_shape: tuple[int, int, int], gt_shape: tuple[int, ...] | None = None) -> tuple[int, int, int]:
-        """The map's shape in the observation: the model's, or the ground truth's where the task gives a
-        smaller one (its size divided by integers: the map is min-pooled to it, as the task pools its own)."""
-        shape = self.out_shape(image_shape)
-        if gt_shape is None or tuple(gt_shape[-2:]) == shape[1:]:
-            return shape
-        (h, w), (H, W) = gt_shape[-2:], shape[1:]
-        if H % h or W % w:
-            raise ValueError(f"perception: the model's {W}x{H} map does not pool to the observation's {w}x{h} "
-                             f"'{self.out_key}' (fix: a camera or task image size that divides)")
-        return (shape[0], h, w)
-
     def __call__(self, obs: dict) -> dict:
         if self.in_key not in obs:
             raise ValueError(f"perception reads observation key '{self.in_key}', the env gives {sorted(obs)} "
@@ -110,9 +107,6 @@ class PerceptionObserver:
             h, w = obs[self.out_key].shape[-2:]
             H, W = pred.shape[-2:]
             if (h, w) != (H, W):                        # min-pooled, so a thin obstacle keeps its nearest depth
-                if H % h or W % w:
-                    raise ValueError(f"perception: the model's {W}x{H} map does not pool to the observation's "
-                                     f"{w}x{h} '{self.out_key}' (fix: a camera or task image size that divides)")
-                pred = -torch.nn.functional.max_pool2d(-pred, (H // h, W // w))
+                pred = -torch.nn.functional.max_pool2d(-pred, pool_factors((H, W), (h, w), self.out_key))
         out[self.out_key] = pred if isinstance(obs[self.in_key], torch.Tensor) else pred.numpy()
         return out
