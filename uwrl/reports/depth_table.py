@@ -18,6 +18,7 @@ Prints the table and writes ``table.md`` and ``table.json`` into ``--out``.
 """
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -26,8 +27,10 @@ from omegaconf import OmegaConf
 
 
 
+@functools.lru_cache(maxsize=None)
 def depth_experiments() -> tuple[str, ...]:
-    """The experiments that train a depth model (``algo=perception``, a model whose output is depth)."""
+    """The experiments that train a depth model (``algo=perception``, a model whose output is depth);
+    composed once per process (every shipped experiment's config: ~15 s)."""
     from uwrl.paths import known_options
     from uwrl.config import compose_config
     from uwrl.perception.models import MODELS
