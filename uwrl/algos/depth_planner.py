@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from uwrl.algos.core_policy import CorePolicy, require_waypoint_core
 from uwrl.checks import require
 from uwrl.registry import ALGOS
 from uwrl.sim.frames import euler_to_quat
@@ -64,27 +65,13 @@ def free_lengths(fwd: np.ndarray, right: np.ndarray, headings: np.ndarray, radiu
 
 
 @ALGOS.register("quad_depth_planner", schema=DepthPlannerConfig, trainer="evaluate")
-class DepthPlanner:
+class DepthPlanner(CorePolicy):
     """The fan planner as a ``quad_waypoint`` policy (``act_greedy``); the camera from its core."""
 
-    def __init__(self, cfg, env=None):
-        self.cfg = cfg if isinstance(cfg, DepthPlannerConfig) else DepthPlannerConfig(
-            **{k: getattr(cfg, k) for k in DepthPlannerConfig.__dataclass_fields__ if hasattr(cfg, k)})
-        self.core = None
-        core = getattr(env, "core", env)
-        if core is not None:
-            self.attach_core(core)
-
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, sd: dict) -> None:
-        pass
+    config_cls = DepthPlannerConfig
 
     def attach_core(self, core) -> None:
-        if not getattr(core, "waypoint_mode", False):
-            raise ValueError(f"algo=quad_depth_planner sends waypoints: it flies task=quad_waypoint, got task core "
-                             f"{type(core).__name__} (fix: task=quad_waypoint)")
+        require_waypoint_core(core, "quad_depth_planner")
         cam = core.sims[0].camera
         space = core.observation_space.spaces.get(self.cfg.depth_key)
         if space is None or tuple(space.shape[1:]) != (cam.height, cam.width):

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from uwrl.algos.core_policy import CorePolicy
 from uwrl.checks import require
 from uwrl.registry import ALGOS
 
@@ -215,16 +216,10 @@ def _at(path: np.ndarray, cum: np.ndarray, s: float) -> tuple[np.ndarray, float]
 
 
 @ALGOS.register("quad_expert", schema=QuadExpertConfig, trainer="evaluate")
-class QuadExpert:
+class QuadExpert(CorePolicy):
     """The map expert on a ``quad_waypoint`` or ``quad_obstacle`` core (``attach_core``)."""
 
-    def __init__(self, cfg, env=None):
-        self.cfg = cfg if isinstance(cfg, QuadExpertConfig) else QuadExpertConfig(
-            **{k: getattr(cfg, k) for k in QuadExpertConfig.__dataclass_fields__ if hasattr(cfg, k)})
-        self.core = None
-        core = getattr(env, "core", env)
-        if core is not None:
-            self.attach_core(core)
+    config_cls = QuadExpertConfig
 
     def attach_core(self, core) -> None:
         if getattr(core, "task", None) not in ("quad_waypoint", "quad_obstacle"):
@@ -239,12 +234,6 @@ class QuadExpert:
         self._plans: dict[int, tuple] = {}
         self._paths: list = [None] * core.n
         self._seen = np.full(core.n, -1, np.int64)
-
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, sd: dict) -> None:
-        pass
 
     def _plan(self, i: int) -> ScenePlan:
         """The plan of env i's present scene (cached by scene seed; a hand-built scene of the same seed

@@ -19,6 +19,7 @@ from typing import Optional
 import numpy as np
 import torch
 
+from uwrl.algos.core_policy import CorePolicy, require_waypoint_core
 from uwrl.perception.checkpoint import CheckpointError, check_source, load_checkpoint, model_from_checkpoint
 from uwrl.perception.models.wpnet import WPNet
 from uwrl.registry import ALGOS
@@ -35,7 +36,7 @@ class WPNetPolicyConfig:
 
 
 @ALGOS.register(WPNet.name, schema=WPNetPolicyConfig, trainer="evaluate")
-class WPNetPolicy:
+class WPNetPolicy(CorePolicy):
     """The trained WPNet as a waypoint policy (``act_greedy``); reads its task core (``attach_core``)."""
 
     def __init__(self, cfg, env=None):
@@ -55,16 +56,8 @@ class WPNetPolicy:
         if core is not None:
             self.attach_core(core)
 
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, sd: dict) -> None:
-        pass
-
     def attach_core(self, core) -> None:
-        if not getattr(core, "waypoint_mode", False):
-            raise ValueError(f"algo={WPNet.name} sends waypoints: it flies task=quad_waypoint, got task core "
-                             f"{type(core).__name__} (fix: task=quad_waypoint)")
+        require_waypoint_core(core, WPNet.name)
         s, c = self.net.settings, self.cfg
         spaces = core.observation_space.spaces
         keys = {"depth": c.depth_key, "rgb": c.rgb_key}
