@@ -23,10 +23,11 @@ def _core(n=3, seed=5, **settings):
     return core
 
 
-def _brute_force_steps(core, i, credit_rule: bool, max_depth=60):
+def _brute_force_steps(core, i, credit_rule: bool, max_depth=60, monotone=False):
     """Breadth-first search over the env's own moves (joint +-dtheta inside the limits), goal =
     the env's success test, credit = summed sign reward + 1 (a farther step from 0 ends the
-    episode) when ``credit_rule``; returns the fewest steps to success."""
+    episode) when ``credit_rule``, no farther step at all when ``monotone``; returns the fewest
+    steps to success."""
     g, d = core.g, core.s.dtheta
     lo, hi = np.asarray(g.joint_low), np.asarray(g.joint_high)
     q0, target = core.q[i].astype(np.float64), core.target[i]
@@ -51,6 +52,8 @@ def _brute_force_steps(core, i, credit_rule: bool, max_depth=60):
                 if not lo[j] <= q0[j] + k2[j] * d <= hi[j]:
                     continue
                 d2 = cache.setdefault(k2, dist(k2))
+                if monotone and d2 > dk + 1e-6:
+                    continue
                 if d2 < core.s.success_radius:
                     return depth + 1
                 c2 = min(2, c + (d2 < dk - 1e-6) - (d2 > dk + 1e-6)) if credit_rule else 0
@@ -207,3 +210,29 @@ def test_lowest_credit_costs_never_step_farther():
     assert np.isfinite(cost).any(1).all() and not (np.isfinite(cost) & farther).any()
     _, cost_now = planner.costs()                              # credit 1 at the start: a farther move may be planned
     assert (np.isfinite(cost_now) | ~np.isfinite(cost)).all()  # whatever credit 0 plans, credit 1 plans too
+
+
+def test_monotone_costs_are_a_plan_that_never_steps_farther_and_arrives_in_its_steps():
+    # the labels of algo.monotone: followed with any choice inside the optimal sets, the sum of the
+    # seed's sign reward never falls and the goal is reached in the planned steps
+    core = _core(n=24, seed=4)
+    planner = ArmPlanner(PLAN)
+    planner.attach_core(core)
+    planner.costs(monotone=True)
+    lattice = planner.monotone
+    steps = lattice.plan(lattice.update(core.q, core.target))[0]
+    has = steps < FAR
+    assert has.sum() >= 12
+    for i in np.flatnonzero(has)[:2]:
+        assert steps[i] == _brute_force_steps(core, i, credit_rule=False, monotone=True)
+    rng = np.random.default_rng(0)
+    arrived, ret = np.full(24, -1), np.zeros(24)
+    for t in range(int(steps[has].max())):
+        optimal, _ = planner.costs(monotone=True)
+        _, reward, _, _, info = core.step(np.array([rng.choice(np.flatnonzero(o)) for o in optimal]))
+        ret += np.where(arrived < 0, reward, 0)
+        arrived[info["success"] & (arrived < 0)] = t + 1
+    # within the planned steps (the sweeps' values are feasible path lengths, at most a step or two long
+    # where the rounds stop early), and no farther step: the sum of the sign reward never falls
+    assert (arrived[has] > 0).all() and (arrived[has] <= steps[has]).all() and (ret[has] >= 0).all()
+    assert (arrived[has] == steps[has]).mean() > 0.9

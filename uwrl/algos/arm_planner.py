@@ -104,12 +104,15 @@ class JointLattice:
     reward drops below -1: credit = summed reward + 1, from 0 up to ``credit_levels - 1``."""
 
     def __init__(self, n: int, geometry, dtheta: float, success_radius: float, credit_levels: int = 1,
-                 rounds: int = 4, replan_distance: float = 0.0):
+                 rounds: int = 4, replan_distance: float = 0.0, monotone: bool = False):
         self.g, self.dtheta, self.radius = geometry, float(dtheta), float(success_radius) - GOAL_MARGIN
         self.lo = np.asarray(geometry.joint_low, np.float64)
         self.hi = np.asarray(geometry.joint_high, np.float64)
         self.size = (np.floor((self.hi - self.lo) / self.dtheta + 1e-6) + 1).astype(int)   # points per joint, at most
         self.n, self.levels, self.rounds = n, int(credit_levels), int(rounds)
+        # the sign of each step's change of distance matters: with credit levels (the seed's rule), or
+        # ``monotone`` with one level: no farther step at all, so a closer one earns nothing to spend
+        self.signed = self.levels > 1 or bool(monotone)
         self.replan_distance = float(replan_distance)   # m the target may move before the field is redone
         shape = (n, *self.size)
         self.anchor = np.full((n, 3), np.nan)          # the lattice point of each joint nearest its low limit
@@ -170,7 +173,7 @@ class JointLattice:
         goal = valid & (dd < self.radius)
         steps = np.where(goal[:, None], np.int16(0), FAR).astype(np.int16)
         steps = np.broadcast_to(steps, (len(envs), self.levels, *self.size)).copy()
-        self.steps[envs] = _sweep_rounds(steps, dd if self.levels > 1 else None, valid, self.rounds)
+        self.steps[envs] = _sweep_rounds(steps, dd if self.signed else None, valid, self.rounds)
         self.dd[envs] = dd
         self.target[envs] = target
 
@@ -193,7 +196,7 @@ class JointLattice:
             nb[:, j] += step
             ok = (nb[:, j] >= 0) & (nb[:, j] < self.count[:, j])
             nb[:, j] = np.clip(nb[:, j], 0, self.size[j] - 1)
-            if self.levels > 1:
+            if self.signed:
                 dd_there = self.dd[rows, nb[:, 0], nb[:, 1], nb[:, 2]]
                 c_next = c + (dd_there < dd_here - SIGN_EPS) - (dd_there > dd_here + SIGN_EPS)
                 ok &= c_next >= 0
@@ -232,6 +235,7 @@ class ArmPlanner:
         levels = int(self.cfg.credit_levels) if self.credit_rule else 1
         self.lattice = JointLattice(core.n, core.g, core.s.dtheta, core.s.success_radius, levels, self.cfg.rounds,
                                     self.cfg.replan_distance)
+        self.monotone = None        # the no-farther-step plan, built when costs(monotone=True) first asks
 
     def plan(self, core=None) -> tuple[np.ndarray, np.ndarray]:
         """(steps to the goal (n,), the set of optimal first actions (n, 9) bool) for every env of
@@ -249,22 +253,35 @@ class ArmPlanner:
             optimal[stuck] = d <= d.min(1, keepdims=True) + 1e-6
         return steps, optimal
 
-    def costs(self, core=None, lowest_credit: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def costs(self, core=None, lowest_credit: bool = False, monotone: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(the set of optimal first actions (n, 9) bool, the steps to the goal after each action
         (n, 9) float32, ``inf`` for a move that is never planned: a clipped move, a no-op, or one
         the seed's sign-reward rule would end the episode on). Where no lattice point reaches the
         target, the costs are 0 on the fallback set of :meth:`plan` and ``inf`` elsewhere.
-        ``lowest_credit`` (sign reward): plan as if the episode's credit were spent (no farther
-        step), wherever that still reaches the goal: costs that depend on the image alone, not on
-        the summed reward the student cannot see (measured: 99 % of starts, 15.3 against 15.2 steps)."""
+        Two ways (sign reward) to make the costs depend on the image alone, not on the summed
+        reward the student cannot see, wherever that still reaches the goal:
+        ``lowest_credit``: plan as if the episode's credit were spent (no farther step now; a
+        closer one earns one). Followed step by step it is not consistent: re-planned after a
+        closer step at credit 0 again, the plan may change, and greedy cycles follow (measured:
+        0.86 success following its optimal sets against 0.98 for the planner).
+        ``monotone``: the shortest path that never steps farther (a plan of its own, consistent:
+        after any of its optimal moves the plan goes on along the same path; such a path exists from
+        85 % of agent A's starts); from states with no such path, the true credit's costs
+        (measured: 0.98 success following its optimal sets, as the planner)."""
         core = core or self.core
         if core is not self.core:
             self.attach_core(core)
         idx = self.lattice.update(core.q, core.target)
         credit = np.rint(core.ret).astype(np.int64) + 1 if self.credit_rule else None
         _, optimal, there = self.lattice.plan(idx, credit, with_costs=True)
-        if lowest_credit and self.credit_rule:
-            _, opt0, there0 = self.lattice.plan(idx, np.zeros(core.n, np.int64), with_costs=True)
+        if self.credit_rule and (lowest_credit or monotone):
+            if monotone:
+                if self.monotone is None:
+                    self.monotone = JointLattice(core.n, core.g, core.s.dtheta, core.s.success_radius, 1,
+                                                 self.cfg.rounds, self.cfg.replan_distance, monotone=True)
+                _, opt0, there0 = self.monotone.plan(self.monotone.update(core.q, core.target), None, with_costs=True)
+            else:
+                _, opt0, there0 = self.lattice.plan(idx, np.zeros(core.n, np.int64), with_costs=True)
             ok = opt0.any(1)
             optimal[ok], there[ok] = opt0[ok], there0[ok]
         cost = np.where(there < FAR, there, np.inf).astype(np.float32)

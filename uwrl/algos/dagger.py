@@ -42,6 +42,7 @@ class DAggerConfig:
     label: str = "set"                    # set: the optimal set | cost: a distribution over the expert's costs
     temperature: float = 1.0              # label=cost: steps of extra cost that divide a label's weight by e
     lowest_credit: bool = False           # label=cost: costs as if no farther step were left (arm planner)
+    monotone: bool = False                # label=cost: the plan that never steps farther, where one exists (arm planner)
     aux_weight: float = 0.0               # weight of the privileged-state regression (0 = none)
     lr: float = 1e-3
     lr_end: float = 0.0                   # lr falls linearly to this over lr_decay_frames ...
@@ -64,6 +65,8 @@ class DAggerConfig:
         require(0 <= self.beta_end <= 1 and 0 <= self.beta_start <= 1 and self.beta_frames > 0,
                "algo: beta_start and beta_end must be in [0, 1], beta_frames > 0")
         require(self.label in ("set", "cost"), f"algo.label must be set or cost (got {self.label!r}) (fix: algo.label=set)")
+        require(not (self.lowest_credit and self.monotone),
+                "algo.lowest_credit and algo.monotone are two plans for the labels; pick one (fix: algo.lowest_credit=false)")
         require(self.temperature > 0 and self.aux_weight >= 0 and self.lr_end >= 0 and self.lr_decay_frames >= 0,
                 "algo: temperature must be > 0; aux_weight, lr_end and lr_decay_frames >= 0")
 
@@ -203,8 +206,8 @@ class DAgger:
         """The expert's label of every env's current state: optimal-action set, cost distribution
         or action, followed by the privileged state when ``aux_weight`` > 0."""
         if self.cfg.label == "cost":
-            lab = cost_labels(self.expert.costs(core, **({"lowest_credit": True} if self.cfg.lowest_credit else {}))[1],
-                              self.cfg.temperature)
+            plan = {k: True for k in ("lowest_credit", "monotone") if getattr(self.cfg, k)}
+            lab = cost_labels(self.expert.costs(core, **plan)[1], self.cfg.temperature)
         elif hasattr(self.expert, "labels"):
             lab = self.expert.labels(core)
         else:
