@@ -26,23 +26,25 @@ algo:
   frames: 1                # the newest frame: the labels are a function of the current state
   label: cost              # every move labelled by the planner's steps to the goal after it ...
   temperature: 1.0         # ... softmax(-steps / 1): a move one step worse weighs 1/e of the best
-  lowest_credit: true      # ... planned as if no farther step were left: labels the frame alone explains
+  monotone: true           # ... planned along paths that never step farther wherever one exists (85 % of
+                           #   starts; the true credit elsewhere): labels the frame alone explains, and a
+                           #   consistent plan (followed exactly: 0.98 success; lowest_credit's 0.86)
   aux_weight: 0.5          # plus a read-out of the end effectors and target from the torso (0.1 m units)
   lr: 2.0e-3
   lr_end: 1.0e-4           # linear decay over the run, so the final student is not a noisy iterate
-  lr_decay_frames: 120000
+  lr_decay_frames: 360000
   batch_size: 128
-  buffer_size: 120000      # every labelled frame of the run (uint8, ~0.85 GB)
+  buffer_size: 360000      # every labelled frame of the run (uint8, ~2.5 GB)
   learning_starts: 2000
   updates_per_frame: 0.06
   beta_start: 1.0
   beta_end: 0.0
-  beta_frames: 30000
+  beta_frames: 60000
 trainer:
-  total_frames: 120000      # sized for <= 30 min on one thread; measured figures: docs/results.md
+  total_frames: 360000     # sized for <= 30 min on one thread; measured figures: docs/results.md
   num_envs: 256
   frames_per_batch: 256
-  eval_every_frames: 40000
+  eval_every_frames: 120000
   eval_episodes: 50
   final_eval_episodes: 100
-  checkpoint_every_frames: 60000
+  checkpoint_every_frames: 120000
