@@ -236,3 +236,26 @@ def test_monotone_costs_are_a_plan_that_never_steps_farther_and_arrives_in_its_s
     # where the rounds stop early), and no farther step: the sum of the sign reward never falls
     assert (arrived[has] > 0).all() and (arrived[has] <= steps[has]).all() and (ret[has] >= 0).all()
     assert (arrived[has] == steps[has]).mean() > 0.9
+
+
+def test_noise_augmentation_adds_the_set_grey_levels_and_stays_uint8():
+    from uwrl.algos.augment import add_noise
+
+    g = torch.Generator().manual_seed(0)
+    grey = add_noise(torch.full((4, 1, 84, 84), 128, dtype=torch.uint8), 20.0, g)
+    diff = grey.float() - 128
+    assert grey.dtype == torch.uint8 and abs(diff.mean().item()) < 0.5 and 19.5 < diff.std().item() < 20.5
+    black = add_noise(torch.zeros(4, 1, 84, 84, dtype=torch.uint8), 20.0, g)
+    assert black.min().item() == 0 and 7.0 < black.float().mean().item() < 9.0     # E[max(0, N(0, 20))] = 7.98
+    with pytest.raises(ValueError, match="uint8"):
+        add_noise(torch.zeros(2, 3), 1.0)
+
+
+def test_noise_augmentation_of_a_float_observation_is_refused():
+    from tests.conftest import compose_cfg
+    from uwrl.build import make_algo, make_env
+
+    cfg = compose_cfg(["exp=arm_distill_a", "task.observation=state", "algo.network=mlp", "algo.aux_weight=0",
+                       "algo.augment=noise", "trainer.num_envs=2"])
+    with pytest.raises(ValueError, match="algo.augment=none"):
+        make_algo(cfg, make_env(cfg, 2, seed=0))

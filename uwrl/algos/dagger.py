@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from uwrl.algos.augment import add_noise
 from uwrl.algos.networks import build_q_network, gradient_step
 from uwrl.registry import ALGOS
 from uwrl.checks import require
@@ -54,6 +55,11 @@ class DAggerConfig:
     beta_start: float = 1.0               # probability the env runs the expert's action ...
     beta_end: float = 0.0                 # ... annealed linearly to this ...
     beta_frames: int = 100_000            # ... over these frames
+    # augmentation of the learner's batch (the task's frames are untouched): noise adds Gaussian
+    # noise of augment_std grey levels to uint8 frames, so a noise-free task's student sees the
+    # variation a noisy one gets for free
+    augment: str = "none"                 # none | noise
+    augment_std: float = 20.0
     max_grad_norm: float = 10.0
     bf16: bool = False
     channels_last: bool = False
@@ -65,6 +71,8 @@ class DAggerConfig:
         require(0 <= self.beta_end <= 1 and 0 <= self.beta_start <= 1 and self.beta_frames > 0,
                "algo: beta_start and beta_end must be in [0, 1], beta_frames > 0")
         require(self.label in ("set", "cost"), f"algo.label must be set or cost (got {self.label!r}) (fix: algo.label=set)")
+        require(self.augment in ("none", "noise") and self.augment_std >= 0,
+                f"algo.augment must be none or noise, augment_std >= 0 (got {self.augment}, {self.augment_std}) (fix: algo.augment=none)")
         require(not (self.lowest_credit and self.monotone),
                 "algo.lowest_credit and algo.monotone are two plans for the labels; pick one (fix: algo.lowest_credit=false)")
         require(self.temperature > 0 and self.aux_weight >= 0 and self.lr_end >= 0 and self.lr_decay_frames >= 0,
@@ -192,6 +200,9 @@ class DAgger:
         self.optim = torch.optim.Adam(params, lr=cfg.lr)
         self.params = params
         np_dtype = torch.empty((), dtype=ospec.dtype).numpy().dtype
+        if cfg.augment == "noise" and np_dtype != np.uint8:
+            raise ValueError(f"algo.augment=noise adds grey levels to uint8 frames; {self.obs_key} is {np_dtype} "
+                             f"(fix: algo.augment=none)")
         seed = int(torch.randint(0, 2**31 - 1, ()).item())
         self.buffer = LabelledFrames(cfg.buffer_size, in_shape, np_dtype, label_shape, label_dtype, seed)
         self.rng = np.random.default_rng(seed + 1)            # who acts: expert or student
@@ -261,6 +272,8 @@ class DAgger:
 
     def update(self, frames: int | None = None) -> dict[str, float]:
         x, labels = self.buffer.sample(self.cfg.batch_size)
+        if self.cfg.augment == "noise":
+            x = add_noise(x, self.cfg.augment_std)
         lr = self.lr(frames)
         for g in self.optim.param_groups:
             g["lr"] = lr
