@@ -185,3 +185,16 @@ def test_the_interrupt_hint_names_the_experiment_and_the_run(tmp_path, capsys):
     assert stop.value.code == 128 + signal.SIGINT and saved == [True]
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and f'make train EXP=auv_waypoint_ppo ARGS="resume={tmp_path}"' in err
+
+
+def test_two_runs_given_one_directory_each_keep_their_own(train_tiny, tmp_path, capsys):
+    # Hydra names a run directory by the second it started: a second run into it must not overwrite
+    # the first's recording, checkpoint or config
+    shared = tmp_path / "2026-01-01_00-00-00"
+    train_tiny("arm_random", run_dir=shared)
+    first = {p.name: p.read_bytes() for p in shared.iterdir() if p.is_file()}
+    train_tiny("arm_random", extra=["seed=1"], run_dir=shared)
+    assert {p.name: p.read_bytes() for p in shared.iterdir() if p.is_file()} == first
+    moved = tmp_path / "2026-01-01_00-00-00-2"
+    assert (moved / "metrics.json").is_file() and "seed: 1" in (moved / "config.yaml").read_text()
+    assert str(moved) in capsys.readouterr().err

@@ -50,6 +50,29 @@ def resolve_latest(name: str, text: str = "latest") -> str:
     return load_checkpoint(text, name)["path"]
 
 
+def claim_run_dir(run_dir: Path) -> Path:
+    """The directory this run owns. Hydra names it by the second the run started, so two runs of one
+    experiment started in the same second get the same one: the first to claim it keeps it, a later
+    one moves to ``<dir>-2``, ``-3``, ... and says so, and neither overwrites the other's recording."""
+    import sys
+
+    from uwrl.train.status import CLAIM_FILE
+
+    run_dir, k = Path(run_dir), 1
+    d = run_dir
+    while True:
+        d.mkdir(parents=True, exist_ok=True)
+        try:
+            (d / CLAIM_FILE).open("x").close()
+            break
+        except FileExistsError:
+            k += 1
+            d = run_dir.with_name(f"{run_dir.name}-{k}")
+    if d != run_dir:
+        print(f"uwrl: {run_dir} belongs to a run started in the same second; this run writes to {d}", file=sys.stderr)
+    return d
+
+
 def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: list[str] | None = None) -> dict:
     """Train (or evaluate) ``cfg`` into ``run_dir``. On an error, a run directory without results
     is removed and one with results is marked failed (uwrl.train.status); a resumed run's own
@@ -57,6 +80,8 @@ def run_experiment(cfg: DictConfig, run_dir: Path, multirun: bool, overrides: li
     from uwrl.cli.common import one_line          # the same one-line condensing the CLI prints
     from uwrl.train.status import has_results, settle_failed_run
 
+    if not cfg.get("resume"):
+        run_dir = claim_run_dir(run_dir)
     try:
         return _run_experiment(cfg, run_dir, multirun, overrides)
     except BaseException as e:

@@ -16,7 +16,8 @@ __all__ = ["STATUS_FILE", "write_status", "read_status", "is_failed", "is_finish
 STATUS_FILE = "status.json"
 # what set-up writes before any result: Hydra's record of the job, the resolved config, the
 # recording's header and the empty checkpoint folder
-_SETUP_FILES = {".hydra", "train.log", "config.yaml", STATUS_FILE, "run.mcap", "checkpoints"}
+CLAIM_FILE = ".uwrl-run"          # made by the run that owns the directory (uwrl.train.runner.claim_run_dir)
+_SETUP_FILES = {".hydra", "train.log", "config.yaml", STATUS_FILE, "run.mcap", "checkpoints", CLAIM_FILE}
 
 
 def write_status(run_dir: Path, status: str, error: str | None = None) -> None:
