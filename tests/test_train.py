@@ -57,7 +57,8 @@ SETTINGS_VARIANTS = {
     "arm_dqn_plus_b": "arm_dqn_plus_a", "arm_dqn_plus_c": "arm_dqn_plus_b",
     "arm_dqn_b_potential": "arm_dqn_a_potential", "arm_dqn_c_potential": "arm_dqn_b_potential",
     "quad_waypoint_depth_only": "quad_waypoint", "quad_wpnet_depth": "quad_wpnet_rgbd",
-    "quad_depth_indoor": "quad_depth",
+    "quad_depth_indoor": "quad_depth", "quad_depth_planner_pred": "quad_depth_planner",
+    "quad_waypoint_rgbd_fs": "quad_waypoint", "quad_wpnet_rgbd_fs": "quad_wpnet_rgbd",
     "d3qn_simdepth_progress": "d3qn_simdepth", "d3qn_simdepth_raycast_90min": "d3qn_simdepth",
     "obstacle_distill_depth_90min": "obstacle_distill_depth",
 }
