@@ -259,3 +259,23 @@ def test_noise_augmentation_of_a_float_observation_is_refused():
                        "algo.augment=noise", "trainer.num_envs=2"])
     with pytest.raises(ValueError, match="algo.augment=none"):
         make_algo(cfg, make_env(cfg, 2, seed=0))
+
+
+@pytest.mark.slow
+def test_following_the_labels_exactly_lowest_credit_cycles_and_monotone_arrives():
+    # the figures of docs/results.md "Arm students on monotone labels": no student, each step takes the
+    # first action of the labels' optimal set, 300 starts of agent A under the seed's sign-reward rule
+    def follow(plan):
+        core = _core(n=300, seed=777)
+        planner = ArmPlanner(PLAN)
+        planner.attach_core(core)
+        done, success = np.zeros(300, bool), np.zeros(300, bool)
+        for _ in range(core.s.max_steps):
+            optimal, _ = planner.costs(**plan)
+            _, _, term, trunc, info = core.step(optimal.argmax(1))
+            success |= info["success"] & ~done
+            done |= term | trunc
+        return success.mean()
+
+    lowest, monotone, credit = follow({"lowest_credit": True}), follow({"monotone": True}), follow({})
+    assert lowest < 0.92 and monotone >= 0.95 and abs(monotone - credit) <= 0.02, (lowest, monotone, credit)
