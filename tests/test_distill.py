@@ -238,6 +238,27 @@ def test_monotone_costs_are_a_plan_that_never_steps_farther_and_arrives_in_its_s
     assert (arrived[has] == steps[has]).mean() > 0.9
 
 
+def test_monotone_costs_plan_the_credit_field_only_where_no_monotone_path_is_left():
+    # the credit field is the costly one (three levels); the monotone labels need it only where the
+    # monotone plan has no path, and there they are the costs of a planner that plans every env
+    core = _core(n=24, seed=4)
+    planner, full = ArmPlanner(PLAN), ArmPlanner(PLAN)
+    planner.attach_core(core)
+    full.attach_core(core)
+    rng = np.random.default_rng(1)
+    needed = np.zeros(24, bool)
+    for t in range(6):
+        optimal, cost = planner.costs(monotone=True)
+        has = planner.monotone.plan(planner.monotone.update(core.q, core.target))[0] < FAR
+        _, cost_credit = full.costs()
+        assert np.array_equal(cost[~has], cost_credit[~has])
+        needed |= ~has
+        core.step(np.where(rng.random(24) < 0.5, rng.integers(0, 9, 24),
+                           np.array([rng.choice(np.flatnonzero(o)) for o in optimal])))
+    planned = np.isfinite(planner.lattice.target).all(1)        # envs whose credit field was ever computed
+    assert needed.any() and (planned == needed).all()
+
+
 def test_noise_augmentation_adds_the_set_grey_levels_and_stays_uint8():
     from uwrl.algos.augment import add_noise
 

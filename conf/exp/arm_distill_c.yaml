@@ -12,9 +12,9 @@ algo:
     replan_distance: 0.05  # m the target drifts before the planner's field is redone (about every 5
                            #   steps); every step would cost ~30 ms per arm and step (measured: 1.9 ms
                            #   per frame for agent A, one field per ~15-step episode): most of 30 min
-  buffer_size: 150000
-  lr_decay_frames: 150000
+  buffer_size: 200000
+  lr_decay_frames: 200000
 trainer:
-  total_frames: 150000     # the moving target's re-planning (two fields: the credit plan and the monotone
-  eval_every_frames: 50000 #   one) costs about what the updates do: fewer frames than A and B in <= 30 min
-  checkpoint_every_frames: 75000
+  total_frames: 200000     # the moving target's re-planning (the monotone field, and the credit field where
+  eval_every_frames: 50000 #   no monotone path is left) costs more than the updates: fewer frames than A
+  checkpoint_every_frames: 100000  # and B in <= 30 min

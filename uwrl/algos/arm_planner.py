@@ -123,25 +123,29 @@ class JointLattice:
         self.dd = np.zeros(shape, np.float32)          # the task's distance (nearer end effector) at each point
         self.steps = np.full((n, self.levels, *self.size), FAR, np.int16)   # lattice steps to the goal
 
-    def index(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Lattice index (n, 3) of the joint angles ``q`` (n, 3) and whether they are on the lattice."""
-        k = (q - self.anchor) / self.dtheta
+    def index(self, q: np.ndarray, envs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Lattice index (m, 3) of the joint angles ``q`` (m, 3) of ``envs`` (default: all n) and
+        whether they are on the lattice."""
+        rows = slice(None) if envs is None else envs
+        k = (q - self.anchor[rows]) / self.dtheta
         idx = np.rint(k)
-        on = (np.abs(k - idx) < ON_LATTICE).all(1) & (idx >= 0).all(1) & (idx < self.count).all(1)
+        on = (np.abs(k - idx) < ON_LATTICE).all(1) & (idx >= 0).all(1) & (idx < self.count[rows]).all(1)
         return np.where(np.isfinite(idx), idx, 0).astype(np.int64), on
 
-    def update(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Bring every env's lattice and field up to date with ``q`` (n, 3), ``target`` (n, 2);
-        returns the lattice indices of ``q``."""
-        q = np.asarray(q, np.float64)
-        idx, on = self.index(q)
+    def update(self, q: np.ndarray, target: np.ndarray, envs: np.ndarray | None = None) -> np.ndarray:
+        """Bring the lattice and field of ``envs`` (default: every env) up to date with ``q`` (n, 3),
+        ``target`` (n, 2); returns the lattice indices (m, 3) of their joint angles."""
+        envs = np.arange(self.n) if envs is None else np.asarray(envs, np.int64)
+        q = np.asarray(q, np.float64)[envs]
+        target = np.asarray(target, np.float32)[envs]
+        idx, on = self.index(q, envs)
         moved = ~on
         if moved.any():
-            self._anchor(np.flatnonzero(moved), q[moved])
-            idx, on = self.index(q)
-        stale = moved | ~(np.abs(self.target - target).max(1) <= self.replan_distance)   # NaN: never planned
+            self._anchor(envs[moved], q[moved])
+            idx, on = self.index(q, envs)
+        stale = moved | ~(np.abs(self.target[envs] - target).max(1) <= self.replan_distance)   # NaN: never planned
         if stale.any():
-            self._field(np.flatnonzero(stale), np.asarray(target, np.float32)[stale])
+            self._field(envs[stale], target[stale])
         return idx
 
     def _anchor(self, envs: np.ndarray, q: np.ndarray) -> None:
@@ -177,12 +181,14 @@ class JointLattice:
         self.dd[envs] = dd
         self.target[envs] = target
 
-    def plan(self, idx: np.ndarray, credit: np.ndarray | None = None, with_costs: bool = False):
-        """(steps to the goal (n,), optimal first actions (n, 9) bool) at lattice indices ``idx``
-        and credit levels ``credit`` (n,) (None: the top level); ``with_costs``: also the steps
-        to the goal after each action (n, 9), ``FAR`` for the moves never planned."""
-        n, top = self.n, self.levels - 1
-        rows = np.arange(n)
+    def plan(self, idx: np.ndarray, credit: np.ndarray | None = None, with_costs: bool = False,
+             envs: np.ndarray | None = None):
+        """(steps to the goal (m,), optimal first actions (m, 9) bool) of ``envs`` (default: all n)
+        at lattice indices ``idx`` and credit levels ``credit`` (m,) (None: the top level);
+        ``with_costs``: also the steps to the goal after each action (m, 9), ``FAR`` for the moves
+        never planned."""
+        rows = np.arange(self.n) if envs is None else np.asarray(envs, np.int64)
+        n, top = len(rows), self.levels - 1
         c = np.full(n, top) if credit is None else np.clip(credit, 0, top)
         here = self.steps[rows, c, idx[:, 0], idx[:, 1], idx[:, 2]].astype(np.int64)
         dd_here = self.dd[rows, idx[:, 0], idx[:, 1], idx[:, 2]]
@@ -194,7 +200,7 @@ class JointLattice:
             j = a // 3
             nb = idx.copy()
             nb[:, j] += step
-            ok = (nb[:, j] >= 0) & (nb[:, j] < self.count[:, j])
+            ok = (nb[:, j] >= 0) & (nb[:, j] < self.count[rows, j])
             nb[:, j] = np.clip(nb[:, j], 0, self.size[j] - 1)
             if self.signed:
                 dd_there = self.dd[rows, nb[:, 0], nb[:, 1], nb[:, 2]]
@@ -271,19 +277,25 @@ class ArmPlanner:
         core = core or self.core
         if core is not self.core:
             self.attach_core(core)
-        idx = self.lattice.update(core.q, core.target)
         credit = np.rint(core.ret).astype(np.int64) + 1 if self.credit_rule else None
-        _, optimal, there = self.lattice.plan(idx, credit, with_costs=True)
-        if self.credit_rule and (lowest_credit or monotone):
-            if monotone:
-                if self.monotone is None:
-                    self.monotone = JointLattice(core.n, core.g, core.s.dtheta, core.s.success_radius, 1,
-                                                 self.cfg.rounds, self.cfg.replan_distance, monotone=True)
-                _, opt0, there0 = self.monotone.plan(self.monotone.update(core.q, core.target), None, with_costs=True)
-            else:
+        if self.credit_rule and monotone:
+            if self.monotone is None:
+                self.monotone = JointLattice(core.n, core.g, core.s.dtheta, core.s.success_radius, 1,
+                                             self.cfg.rounds, self.cfg.replan_distance, monotone=True)
+            _, optimal, there = self.monotone.plan(self.monotone.update(core.q, core.target), None, with_costs=True)
+            # the credit field only where no monotone path is left: it costs twice the monotone one
+            # (three credit levels), and most states never need it
+            envs = np.flatnonzero(~optimal.any(1))
+            if len(envs):
+                idx = self.lattice.update(core.q, core.target, envs)
+                _, optimal[envs], there[envs] = self.lattice.plan(idx, credit[envs], with_costs=True, envs=envs)
+        else:
+            idx = self.lattice.update(core.q, core.target)
+            _, optimal, there = self.lattice.plan(idx, credit, with_costs=True)
+            if self.credit_rule and lowest_credit:
                 _, opt0, there0 = self.lattice.plan(idx, np.zeros(core.n, np.int64), with_costs=True)
-            ok = opt0.any(1)
-            optimal[ok], there[ok] = opt0[ok], there0[ok]
+                ok = opt0.any(1)
+                optimal[ok], there[ok] = opt0[ok], there0[ok]
         cost = np.where(there < FAR, there, np.inf).astype(np.float32)
         stuck = ~optimal.any(1)
         if stuck.any():
