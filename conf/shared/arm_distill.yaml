@@ -32,19 +32,19 @@ algo:
   aux_weight: 0.5          # plus a read-out of the end effectors and target from the torso (0.1 m units)
   lr: 2.0e-3
   lr_end: 1.0e-4           # linear decay over the run, so the final student is not a noisy iterate
-  lr_decay_frames: 360000
+  lr_decay_frames: 480000
   batch_size: 128
-  buffer_size: 360000      # every labelled frame of the run (uint8, ~2.5 GB)
+  buffer_size: 480000      # every labelled frame of the run (uint8, ~3.4 GB)
   learning_starts: 2000
   updates_per_frame: 0.06
   beta_start: 1.0
   beta_end: 0.0
   beta_frames: 60000
 trainer:
-  total_frames: 360000     # sized for <= 30 min on one thread; measured figures: docs/results.md
+  total_frames: 480000     # sized for <= 30 min on one thread; measured figures: docs/results.md
   num_envs: 256
   frames_per_batch: 256
-  eval_every_frames: 120000
+  eval_every_frames: 160000
   eval_episodes: 50
   final_eval_episodes: 100
-  checkpoint_every_frames: 120000
+  checkpoint_every_frames: 160000
