@@ -7,7 +7,14 @@ Per variant: learner updates/s (``algo.update()``: a replay sample, the loss, ba
 the target step) and the batched arm env's frames/s through the training path (TorchRL's
 collector over ``trainer.num_envs`` arms acting with the variant's network, each batch into the
 replay) at ``algo.updates_per_frame`` updates per frame, and without updates (collection alone).
-The replay is first filled with frames of the env itself."""
+The replay is first filled with frames of the env itself.
+
+What bounds it: each row also gives the update's floating-point work (counted by torch's
+FlopCounterMode on the Q network: the forward and backward pass of the batch, plus the forwards of
+the next frames through the online and the target network for the double-DQN target), the
+GFLOP/s that makes at the measured updates/s, and that as a fraction of the same device's fp32
+matmul throughput measured in the same run (a 1024x1024 product on the same threads); a
+``right-sized encoder`` row runs the same learner with ``arm_dqn_plus_a``'s ``arm_cnn_s4``."""
 from __future__ import annotations
 
 import time
@@ -15,16 +22,18 @@ import time
 import torch
 
 VARIANTS = (("fp32", False, False), ("fp32 + channels-last", False, True), ("bf16", True, False),
-            ("bf16 + channels-last", True, True))
+            ("bf16 + channels-last", True, True),
+            ("fp32, right-sized encoder (arm_cnn_s4)", False, False, ("algo.network=arm_cnn_s4",)))
+MATMUL = 1024                        # the matmul probe's size
 EXCLUDE = ("action_value", "chosen_action_value", "collector", "pose", ("next", "pose"))   # as the trainer's observe
 
 
-def _learner(bf16: bool, channels_last: bool, device: str, fill: int, threads: int):
+def _learner(bf16: bool, channels_last: bool, device: str, fill: int, threads: int, overrides=()):
     from uwrl.build import make_algo, make_env
     from uwrl.config import compose_config
 
     cfg = compose_config(["exp=arm_dqn_a", f"algo.bf16={bf16}", f"algo.channels_last={channels_last}",
-                          "algo.buffer_size=10000", f"device={device}", f"threads={threads}"])
+                          "algo.buffer_size=10000", f"device={device}", f"threads={threads}", *overrides])
     torch.manual_seed(0)
     env = make_env(cfg, cfg.trainer.num_envs, seed=0)
     algo = make_algo(cfg, env)
@@ -42,6 +51,35 @@ def _updates_per_s(algo, min_s: float) -> float:
         algo.update()
         n += 1
     return n / (time.perf_counter() - t0)
+
+
+def update_gflop(algo, obs_shape: tuple[int, ...], batch: int, double: bool) -> float:
+    """GFLOP of one update's network passes (the module docstring says which), counted by torch."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    x = torch.zeros((batch, *obs_shape), dtype=torch.uint8, device=algo.device)
+    with FlopCounterMode(display=False) as train:
+        algo.qnet(x).sum().backward()
+    algo.qnet.zero_grad(set_to_none=True)
+    with FlopCounterMode(display=False) as forward, torch.no_grad():
+        algo.qnet(x)
+    return (train.get_total_flops() + (2 if double else 1) * forward.get_total_flops()) / 1e9
+
+
+def matmul_gflops(device: str, min_s: float) -> float:
+    """fp32 GFLOP/s of a MATMUL x MATMUL product on ``device`` with the current torch threads."""
+    a = torch.randn(MATMUL, MATMUL, device=device)
+    b = torch.randn(MATMUL, MATMUL, device=device)
+    sync = torch.cuda.synchronize if device == "cuda" else (lambda: None)
+    for _ in range(3):
+        a @ b
+    sync()
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < min_s or n < 5:
+        a @ b
+        n += 1
+    sync()
+    return 2 * MATMUL**3 * n / (time.perf_counter() - t0) / 1e9
 
 
 def _frames_per_s(cfg, env, algo, updates_per_frame: float, min_s: float) -> float:
@@ -81,27 +119,38 @@ def bench_pixel_dqn(min_s: float = 3.0, fill: int = 2048, compile_variant: bool 
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     rows = []
     for device in devices:
-        eager = [_row(device, label, bf16, cl, False, min_s, fill, threads) for label, bf16, cl in variants]
+        matmul = {"bench": f"fp32 matmul {MATMUL}x{MATMUL}, {device}", "device": device,
+                  "gflops": matmul_gflops(device, min_s),
+                  "settings": f"torch threads {torch.get_num_threads()}; the learner rows' matmul column divides by it"}
+        rows.append(matmul)
+        eager = [_row(device, *v, compiled=False, min_s=min_s, fill=fill, threads=threads) for v in variants]
         base = eager[0]["updates_per_s"]
         for r in eager:
             r["ratio_to_fp32"] = r["updates_per_s"] / base
-        rows += eager
         if compile_variant and device == "cpu":
-            best = max(eager, key=lambda r: r["updates_per_s"])
-            label, bf16, cl = next(v for v in variants if v[0] == best["variant"])
-            r = _row(device, label, bf16, cl, True, min_s, fill, threads)
+            best = max((r for r in eager if not r["overrides"]), key=lambda r: r["updates_per_s"])
+            r = _row(device, *next(v for v in variants if v[0] == best["variant"]), compiled=True, min_s=min_s,
+                     fill=fill, threads=threads)
             if "updates_per_s" in r:
                 r["ratio_to_fp32"] = r["updates_per_s"] / base
                 r["ratio_to_eager"] = r["updates_per_s"] / best["updates_per_s"]
-            rows.append(r)
+            eager.append(r)
+        for r in eager:
+            if "updates_per_s" in r:
+                r["learner_gflops"] = r["gflop_per_update"] * r["updates_per_s"]
+                r["fraction_of_matmul"] = r["learner_gflops"] / matmul["gflops"]
+                # the learner alone, at the experiment's updates per frame, allows at most this many frames/s
+                r["frames_per_s_learner_bound"] = r["updates_per_s"] / r["updates_per_frame"]
+        rows += eager
     return rows
 
 
-def _row(device: str, label: str, bf16: bool, cl: bool, compiled: bool, min_s: float, fill: int, threads: int) -> dict:
-    cfg, env, algo = _learner(bf16, cl, device, fill, threads)
+def _row(device: str, label: str, bf16: bool, cl: bool, overrides=(), *, compiled: bool, min_s: float, fill: int,
+         threads: int) -> dict:
+    cfg, env, algo = _learner(bf16, cl, device, fill, threads, overrides)
     A = cfg.algo
     row = {"bench": f"pixel DQN learner, {device}, {label}" + (", torch.compile" if compiled else ""), "device": device,
-           "variant": label, "compiled": compiled,
+           "variant": label, "compiled": compiled, "overrides": " ".join(overrides),
            "settings": f"arm_dqn_a: {A.network}, dueling {A.dueling}, double {A.double}, batch {A.batch_size}, "
                        f"84x84x4 uint8, {cfg.trainer.num_envs} arms, collector batches of "
                        f"{cfg.trainer.frames_per_batch}, torch threads {torch.get_num_threads()}"}
@@ -116,6 +165,8 @@ def _row(device: str, label: str, bf16: bool, cl: bool, compiled: bool, min_s: f
                 first = str(e).strip().splitlines()[0][:160] if str(e).strip() else ""
                 row["skipped"] = f"torch.compile failed: {type(e).__name__}" + (f": {first}" if first else "")
                 return row
+        row["gflop_per_update"] = update_gflop(algo, tuple(env.observation_spec[algo.obs_key].shape[-3:]),
+                                               A.batch_size, A.double)
         row["updates_per_s"] = _updates_per_s(algo, min_s)
         row["updates_per_frame"] = A.updates_per_frame
         row["frames_per_s"] = _frames_per_s(cfg, env, algo, A.updates_per_frame, min_s)

@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     dump_json(a.out, {"machine": info, "train_settings": TRAIN, "rows": rows}, indent=2)
     print(f"\nuwrl bench on {info['cpu']} ({info['cores']} cores), torch {info['torch']}, "
           f"load average {load_before[0]} at start, {info['load_avg_1_5_15min'][0]} at end")
-    main_rows = [r for r in rows if "updates_per_s" not in r and "skipped" not in r]
+    main_rows = [r for r in rows if "updates_per_s" not in r and "skipped" not in r and "gflops" not in r]
     if main_rows:
         print(f"  {'bench':<52} {'envs':>5} {'frames/s':>10} {'ratio':>7}")
     for r in main_rows:
@@ -79,16 +79,21 @@ def main(argv=None) -> int:
         print(f"  {r['bench']:<52} {r.get('arms', ''):>5} {rate:>10.0f} {'' if ratio is None else f'{ratio:.2f}x':>7}{extra}")
     learner = [r for r in rows if "updates_per_s" in r or "skipped" in r]
     if learner:
-        print(f"\n  {'pixel DQN learner (arm_dqn_a network)':<62} {'updates/s':>10} {'frames/s':>10} "
-              f"{'collect':>8} {'ratio':>7}")
+        print(f"\n  {'pixel DQN learner (arm_dqn_a)':<62} {'updates/s':>10} {'frames/s':>10} {'collect':>8} "
+              f"{'ratio':>7} {'GFLOP/upd':>10} {'GFLOP/s':>8} {'matmul':>7} {'bound':>7}")
         for r in learner:
             if "skipped" in r:
                 print(f"  {r['bench']:<62} skipped: {r['skipped']}")
                 continue
             print(f"  {r['bench']:<62} {r['updates_per_s']:>10.2f} {r['frames_per_s']:>10.1f} "
-                  f"{r['collect_frames_per_s']:>8.0f} {r['ratio_to_fp32']:>6.2f}x")
+                  f"{r['collect_frames_per_s']:>8.0f} {r['ratio_to_fp32']:>6.2f}x {r['gflop_per_update']:>10.2f} "
+                  f"{r['learner_gflops']:>8.1f} {r['fraction_of_matmul']:>7.0%} {r['frames_per_s_learner_bound']:>7.0f}")
+        for r in rows:
+            if "gflops" in r:
+                print(f"  {r['bench']:<62} {r['gflops']:.1f} GFLOP/s ({r['settings']})")
         print(f"  (frames/s: the training path at {learner[0].get('updates_per_frame', 0.25)} updates per frame; "
-              f"collect: the collector alone; ratio: updates/s to fp32)")
+              f"collect: the collector alone; ratio: updates/s to fp32; matmul: the learner's GFLOP/s as a share of "
+              f"the fp32 matmul's; bound: the frames/s the learner alone allows at that many updates per frame)")
     print(f"written: {a.out}")
     return 0
 
