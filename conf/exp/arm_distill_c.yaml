@@ -15,6 +15,6 @@ algo:
   buffer_size: 200000
   lr_decay_frames: 200000
 trainer:
-  total_frames: 200000     # the moving target's re-planning (the monotone field, and the credit field where
-  eval_every_frames: 50000 #   no monotone path is left) costs more than the updates: fewer frames than A
-  checkpoint_every_frames: 100000  # and B in <= 30 min
+  total_frames: 200000     # 15-16 min measured (docs/results.md); re-planning the moving target is 42 % of it
+  eval_every_frames: 50000
+  checkpoint_every_frames: 100000
